@@ -1,0 +1,114 @@
+"""``flywheel-hybrid`` command line: simulate (batch), launch (distributed graph), calibrate, ablation."""
+from __future__ import annotations
+
+import argparse
+import sys
+
+from flywheel_hybrid.model.cycles import CycleError, load_cycle
+from flywheel_hybrid.params import ParameterError, default_config_files, load_params, parse_override
+from flywheel_hybrid import report
+
+
+def _common(ap: argparse.ArgumentParser) -> None:
+    ap.add_argument("--cycle", default="ece15", help="shipped cycle name or CSV path (t_s,v_mps)")
+    ap.add_argument("--params", action="append", default=[], metavar="FILE",
+                    help="extra parameter YAML loaded after the shipped config/ (repeatable)")
+    ap.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
+                    help="override one parameter (repeatable)")
+    ap.add_argument("--json", metavar="OUT.json", help="write the results document")
+
+
+def load_from_args(args, driveline: str | None = None):
+    """Parameter set from ``--params`` files and ``--set`` overrides."""
+    overrides = dict(parse_override(s) for s in args.set)
+    if driveline:
+        overrides["driveline"] = driveline
+    overrides["cycle"] = args.cycle
+    return load_params(default_config_files() + list(args.params), overrides)
+
+
+def drivelines(choice: str) -> list[str]:
+    return ["direct", "hybrid"] if choice == "both" else [choice]
+
+
+def cmd_simulate(args) -> int:
+    from flywheel_hybrid.model.sim import run
+
+    cycle = load_cycle(args.cycle)
+    runs, params = {}, {}
+    for dl in drivelines(args.driveline):
+        p = load_from_args(args, dl)
+        runs[dl] = run(p, cycle, history=bool(args.plot))
+        params = p.to_dict()
+    params.pop("driveline", None)
+    doc = report.document(cycle, runs, params, {"derived": report.derived_info(load_from_args(args))})
+    print(report.table({k: v for k, v in runs.items()}, f"batch simulation, cycle {cycle.name} "
+                       f"({cycle.duration_s:.0f} s, {cycle.distance_m:.1f} m)"))
+    if "saving_fraction" in doc:
+        print(f"saving (charge-corrected hybrid vs direct): {100 * doc['saving_fraction']:.1f} %")
+    print(report.energy_table(runs))
+    if args.json:
+        report.write_json(args.json, doc)
+        print(f"wrote {args.json}")
+    if args.plot:
+        report.plot_fig6(args.plot, runs, f"{cycle.name}: flywheel hybrid vs direct CVT driveline (batch)")
+        print(f"wrote {args.plot}")
+    return 0
+
+
+def cmd_launch(args) -> int:
+    from flywheel_hybrid.launcher import main_launch
+    return main_launch(args)
+
+
+def cmd_calibrate(args) -> int:
+    from flywheel_hybrid.calibration import main_calibrate
+    return main_calibrate(args)
+
+
+def cmd_ablation(args) -> int:
+    from flywheel_hybrid.calibration import main_ablation
+    return main_ablation(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="flywheel-hybrid", description=__doc__)
+    sub = ap.add_subparsers(dest="command", required=True)
+    s = sub.add_parser("simulate", help="batch run of the model core")
+    _common(s)
+    s.add_argument("--driveline", choices=("hybrid", "direct", "both"), default="both")
+    s.add_argument("--plot", metavar="OUT.png", help="write the Fig. 6 plot")
+    s.set_defaults(func=cmd_simulate)
+    la = sub.add_parser("launch", help="run the distributed node graph (one OS process per node)")
+    _common(la)
+    la.add_argument("--driveline", choices=("hybrid", "direct", "both"), default="hybrid")
+    la.add_argument("--realtime", action="store_true", help="wall-clock 100 Hz instead of lockstep")
+    la.add_argument("--record", metavar="DIR", help="write the MCAP recording and CSV here")
+    la.add_argument("--domain-id", type=int, default=None, help="ROS_DOMAIN_ID (default: a free-ish one)")
+    la.add_argument("--compare-batch", action="store_true",
+                    help="also run the batch model and print both side by side")
+    la.add_argument("--timeout-s", type=float, default=600.0, help="wall-time limit of the run")
+    la.set_defaults(func=cmd_launch)
+    c = sub.add_parser("calibrate", help="fit fuel_map_scale to the direct driveline's 6.7 l/100 km")
+    _common(c)
+    c.add_argument("--target", type=float, default=6.7, help="direct-driveline target [l/100 km]")
+    c.add_argument("--write", action="store_true", help="write the value into config/driveline.yaml")
+    c.set_defaults(func=cmd_calibrate)
+    ab = sub.add_parser("ablation", help="hybrid vs direct with model parts switched off")
+    _common(ab)
+    ab.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
+    ab.set_defaults(func=cmd_ablation)
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return args.func(args)
+    except (ParameterError, CycleError) as e:
+        print(f"flywheel-hybrid: error: {e}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

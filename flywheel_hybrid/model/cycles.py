@@ -1,0 +1,127 @@
+"""Drive cycles: the shipped regulatory traces and user CSV files (ROS-free).
+
+Shipped cycles (1 Hz, ``t_s,v_mps``) live in ``flywheel_hybrid/data/cycles/`` with their
+sources in ``SOURCES.md`` there (UNECE R83 / Directive 91/441/EEC for ECE-15 and NEDC,
+40 CFR 86/600 for UDDS, HWFET, US06, UN GTR 15 for WLTC class 3b).  Between samples the
+speed is interpolated linearly, as the regulations prescribe.
+"""
+from __future__ import annotations
+
+import csv
+import math
+import os
+from dataclasses import dataclass
+
+CYCLE_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", "cycles")
+SHIPPED = ("ece15", "nedc", "udds", "hwfet", "us06", "wltc_class3b")
+
+
+class CycleError(ValueError):
+    """A drive cycle could not be loaded; the message names the file, line and reason."""
+
+
+@dataclass(frozen=True)
+class Cycle:
+    """A speed trace.
+
+    Attributes
+    ----------
+    name : str
+        Cycle name (file stem).
+    t_s : tuple of float
+        Strictly increasing sample times, starting at 0 [s].
+    v_mps : tuple of float
+        Speeds at the samples, >= 0 [m/s].
+    """
+
+    name: str
+    t_s: tuple
+    v_mps: tuple
+
+    @property
+    def duration_s(self) -> float:
+        """Length of the cycle [s]."""
+        return self.t_s[-1]
+
+    @property
+    def distance_m(self) -> float:
+        """Distance of the trace (trapezoidal, exact for linear interpolation) [m]."""
+        t, v = self.t_s, self.v_mps
+        return sum(0.5 * (v[i] + v[i + 1]) * (t[i + 1] - t[i]) for i in range(len(t) - 1))
+
+    def speed(self, t: float) -> float:
+        """Trace speed at time ``t`` [m/s], linear between samples, 0 outside."""
+        ts = self.t_s
+        if t <= ts[0] or t >= ts[-1]:
+            return self.v_mps[0] if t <= ts[0] else self.v_mps[-1]
+        # 1 Hz traces: direct index, fall back to a short search for other spacings
+        i = int(t - ts[0]) if self._uniform_1hz else _search(ts, t)
+        if ts[i + 1] < t:
+            i = _search(ts, t)
+        f = (t - ts[i]) / (ts[i + 1] - ts[i])
+        return self.v_mps[i] + f * (self.v_mps[i + 1] - self.v_mps[i])
+
+    def __post_init__(self):
+        uniform = len(self.t_s) == int(round(self.t_s[-1] - self.t_s[0])) + 1
+        object.__setattr__(self, "_uniform_1hz", uniform)
+
+
+def _search(ts, t):
+    lo, hi = 0, len(ts) - 1
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        if ts[mid] <= t:
+            lo = mid
+        else:
+            hi = mid
+    return lo
+
+
+def load_cycle(name_or_path: str) -> Cycle:
+    """Load a shipped cycle by name or a CSV file with header ``t_s,v_mps``.
+
+    Raises
+    ------
+    CycleError
+        Unknown name, unreadable file, wrong header, non-numeric, non-finite or negative
+        values, non-increasing time, fewer than two samples, or a time axis not starting
+        at 0.
+    """
+    if name_or_path in SHIPPED:
+        path = os.path.join(CYCLE_DIR, name_or_path + ".csv")
+    else:
+        path = name_or_path
+        if not os.path.isfile(path):
+            raise CycleError(f"cycle '{name_or_path}': neither a shipped cycle {list(SHIPPED)}"
+                             " nor a readable CSV file")
+    name = os.path.splitext(os.path.basename(path))[0]
+    ts, vs = [], []
+    try:
+        with open(path, newline="", encoding="utf-8") as f:
+            rows = list(csv.reader(f))
+    except (OSError, UnicodeDecodeError) as e:
+        raise CycleError(f"cycle file {path}: cannot read: {e}") from None
+    if not rows or [c.strip() for c in rows[0]] != ["t_s", "v_mps"]:
+        raise CycleError(f"cycle file {path}: line 1 must be the header 't_s,v_mps'")
+    for n, row in enumerate(rows[1:], start=2):
+        if not row or all(not c.strip() for c in row):
+            continue
+        if len(row) != 2:
+            raise CycleError(f"cycle file {path}: line {n}: expected 2 columns, got {len(row)}")
+        try:
+            t, v = float(row[0]), float(row[1])
+        except ValueError:
+            raise CycleError(f"cycle file {path}: line {n}: not a number: {row!r}") from None
+        if not (math.isfinite(t) and math.isfinite(v)):
+            raise CycleError(f"cycle file {path}: line {n}: value is not finite")
+        if v < 0:
+            raise CycleError(f"cycle file {path}: line {n}: negative speed {v}")
+        if ts and t <= ts[-1]:
+            raise CycleError(f"cycle file {path}: line {n}: time {t} does not increase")
+        ts.append(t)
+        vs.append(v)
+    if len(ts) < 2:
+        raise CycleError(f"cycle file {path}: needs at least two samples")
+    if ts[0] != 0.0:
+        raise CycleError(f"cycle file {path}: time must start at 0 s, starts at {ts[0]}")
+    return Cycle(name, tuple(ts), tuple(vs))

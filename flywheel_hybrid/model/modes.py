@@ -1,0 +1,43 @@
+"""The eight clutch modes of the seed's truth table (sec. III) as one explicit type (ROS-free)."""
+from __future__ import annotations
+
+import enum
+
+
+class Mode(enum.IntEnum):
+    """Driveline mode; the value is the number carried on the ``mode`` contract field.
+
+    The clutch states ``(C1, C2, C3)`` (1 = closed) are :attr:`clutches`.
+    """
+
+    IDLE_1 = 0
+    IDLE_2 = 1
+    IDLE_3 = 2
+    IDLE_4 = 3
+    FLYWHEEL = 4
+    CHARGING = 5
+    DIRECT = 6
+    HYBRID = 7
+
+    @property
+    def clutches(self) -> tuple[int, int, int]:
+        """(C1, C2, C3) of this mode, seed sec. III table."""
+        return _TABLE[self]
+
+    @classmethod
+    def from_clutches(cls, c1: int, c2: int, c3: int) -> "Mode":
+        """The mode whose truth-table row is ``(c1, c2, c3)``."""
+        return _INVERSE[(int(bool(c1)), int(bool(c2)), int(bool(c3)))]
+
+
+_TABLE = {
+    Mode.IDLE_1: (0, 0, 0),
+    Mode.IDLE_2: (0, 0, 1),
+    Mode.IDLE_3: (0, 1, 0),
+    Mode.IDLE_4: (1, 0, 0),
+    Mode.FLYWHEEL: (0, 1, 1),
+    Mode.CHARGING: (1, 1, 0),
+    Mode.DIRECT: (1, 0, 1),
+    Mode.HYBRID: (1, 1, 1),
+}
+_INVERSE = {v: k for k, v in _TABLE.items()}

@@ -1,0 +1,368 @@
+"""The flywheel hybrid CVT driveline of seed Fig. 1 as a plant (ROS-free).
+
+Bodies: the engine (J_e), the flywheel (J_f, geared by i_f, ``w_f = i_f w_p``), the CVT
+primary (pulley and shaft), the vehicle reflected to the wheels (``J_w = m r_w^2`` plus
+wheel inertia).  Clutches: C1 engine-primary, C2 flywheel-primary (at the flywheel),
+C3 CVT secondary-final drive.  The primary is the hub of a star, so the bodies locked to
+it by closed, non-slipping clutches form one group and the others move on their own:
+
+- C3 locked: one degree of freedom, the wheel speed, with the CVT ratio as a moving
+  kinematic constraint ``w_p = w_w / (i_frg i_CVT)`` - this is eq. (2) of the seed
+  (with the derivative term of ``i_CVT`` as corrected in REFERENCE.md) extended by the
+  variator efficiency, the pump, the flywheel loss, the clutch drag and the brake;
+- C3 slipping or open: the primary group and the wheels move separately, coupled by the
+  clutch's friction torque (launch slip: the CVT at its 0.4 limit and wheels too slow).
+
+Clutch friction: a slipping clutch transmits its commanded capacity against the slip, an
+open one its drag torque (seed IV, 0.5 Nm).  A commanded clutch locks when its slip falls
+below the tolerance or changes sign; the speeds then snap with momentum conservation and
+the kinetic energy that snap destroys is booked as that clutch's slip loss, so engaging a
+still primary onto the flywheel dissipates the eq. (12) energy.
+
+Energy books: every flow is integrated with the step's mean speeds, so
+``fuel = wheel (road) work + every loss + change of stored energy + residual`` with a
+small residual that :func:`Driveline.books` reports.
+
+The public interface is ``measure() -> Measurement`` and ``step(command, dt_s)``; the
+batch runner and the plant node call exactly these.
+"""
+from __future__ import annotations
+
+import math
+
+from flywheel_hybrid.model.engine import EngineMap
+from flywheel_hybrid.model.signals import ActuatorCommand, Measurement
+from flywheel_hybrid.model.tables import Table2D
+
+G_M_S2 = 9.81
+
+BOOK_KEYS = (
+    "fuel", "engine_loss", "engine_start", "engine_stop", "aero_drag", "rolling_resistance",
+    "friction_brake", "flywheel_loss", "cvt_belt_loss", "cvt_pump", "clutch_drag",
+    "c1_engagement", "c2_engagement", "c3_slip",
+)
+
+
+class CvtEfficiency:
+    """Variator efficiency eta(|T_p|, i_CVT) from the config table (edges held outside)."""
+
+    def __init__(self, p):
+        self._t = Table2D(p.cvt_eff_torque_nm, p.cvt_eff_ratio, p.cvt_eff_table)
+        self.lossless = p.cvt_lossless
+
+    def __call__(self, torque_nm: float, ratio: float) -> float:
+        """Efficiency [-] at primary torque ``torque_nm`` [Nm] and ratio ``ratio`` [-]."""
+        if self.lossless:
+            return 1.0
+        return self._t(abs(torque_nm), ratio)
+
+
+def flywheel_gear_ratio(p, engine: EngineMap) -> float:
+    """i_f: derived (seed III: w_f^min at the start of the best range) or the parameter."""
+    if p.derive_flywheel_gear_ratio:
+        return p.flywheel_min_speed_rad_s / engine.line.best_range_rad_s[0]
+    return p.flywheel_gear_ratio
+
+
+class Driveline:
+    """Plant model: state, ``step(command, dt_s)`` and the energy books.
+
+    Parameters
+    ----------
+    p : flywheel_hybrid.params.Params
+        Parameter set; ``p.driveline`` selects 'hybrid' or 'direct' (no flywheel, no C2).
+    engine : EngineMap, optional
+        Shared engine map (built from ``p`` when omitted).
+    """
+
+    def __init__(self, p, engine: EngineMap | None = None):
+        self.p = p
+        self.engine = engine or EngineMap(p)
+        self.cvt_eta = CvtEfficiency(p)
+        self.hybrid = p.driveline == "hybrid"
+        self.i_f = flywheel_gear_ratio(p, self.engine)
+        self.fd = p.final_drive_ratio
+        r = p.wheel_radius_m
+        self.r = r
+        self.j_w = p.vehicle_mass_kg * r * r + p.wheel_inertia_kg_m2
+        self.j_e = p.engine_inertia_kg_m2
+        self.j_f = p.flywheel_inertia_kg_m2 if self.hybrid else 0.0
+        self.j_p0 = p.cvt_primary_inertia_kg_m2
+        self.c_aero = 0.5 * p.air_density_kg_m3 * p.drag_area_m2 * r ** 3      # T = c_d w_w^2, eq. (3)
+        self.t_roll = p.vehicle_mass_kg * G_M_S2 * p.rolling_resistance_coeff * r  # T_r, eq. (3)
+        wmin, wmax = p.flywheel_min_speed_rad_s, p.flywheel_max_speed_rad_s
+        self.fl_b = (p.flywheel_loss_at_max_w - p.flywheel_loss_at_min_w) / (wmax - wmin)
+        self.fl_a = p.flywheel_loss_at_min_w - self.fl_b * wmin
+        self.lhv_j_g = p.fuel_lower_heating_value_j_kg * 1e-3
+        self.reset()
+
+    # ------------------------------------------------------------------ state
+    def reset(self) -> None:
+        """Vehicle at rest, engine off, all clutches open, flywheel at its initial speed."""
+        p = self.p
+        self.t = 0.0
+        self.w_e = 0.0
+        self.w_p = 0.0
+        self.w_f = p.flywheel_initial_speed_rad_s if self.hybrid else 0.0
+        self.w_w = 0.0
+        self.i = p.cvt_ratio_min
+        self.engine_on = False
+        self.l1 = self.l2 = self.l3 = False
+        self.s_prev = [0.0, 0.0, 0.0]
+        self.fuel_g = 0.0
+        self.distance_m = 0.0
+        self.fuel_rate = 0.0
+        self.engine_starts = 0
+        self.engine_stalls = 0
+        self.t_on = 0.0
+        self.t_p = 0.0
+        self.book = dict.fromkeys(BOOK_KEYS, 0.0)
+        self.e_stored0 = self.stored_energy()
+
+    def stored_energy(self) -> float:
+        """Kinetic energy of vehicle, flywheel, engine and CVT primary [J]."""
+        return 0.5 * (self.j_w * self.w_w ** 2 + self.j_f * self.w_f ** 2
+                      + self.j_e * self.w_e ** 2 + self.j_p0 * self.w_p ** 2)
+
+    def measure(self) -> Measurement:
+        """What the driveline's sensors report now."""
+        return Measurement(self.t, self.w_e, self.w_p, self.i * self.w_p, self.w_f, self.w_w,
+                           self.w_w * self.r, self.i, self.fuel_rate, self.fuel_g,
+                           1.0 if self.engine_on else 0.0, 1.0 if self.l1 else 0.0,
+                           1.0 if self.l2 else 0.0, 1.0 if self.l3 else 0.0)
+
+    # ------------------------------------------------------------------ helpers
+    def _group_inertia(self) -> float:
+        j = self.j_p0
+        if self.l1:
+            j += self.j_e
+        if self.l2:
+            j += self.j_f * self.i_f * self.i_f
+        if self.l3:
+            k = self.i / self.fd
+            j += self.j_w * k * k
+        return j
+
+    def _snap(self, j_body: float, w_body: float, key: str) -> float:
+        """Lock a body (inertia and speed reflected to the primary) onto the primary group."""
+        j_g = self._group_inertia()
+        w_new = (j_g * self.w_p + j_body * w_body) / (j_g + j_body)
+        loss = 0.5 * (j_g * self.w_p ** 2 + j_body * w_body ** 2 - (j_g + j_body) * w_new ** 2)
+        self.book[key] += loss
+        self._set_primary(w_new)
+        return w_new
+
+    def _set_primary(self, w: float) -> None:
+        self.w_p = w
+        if self.l1:
+            self.w_e = w
+        if self.l2:
+            self.w_f = self.i_f * w
+        if self.l3:
+            self.w_w = w * self.i / self.fd
+
+    # ------------------------------------------------------------------ step
+    def step(self, cmd: ActuatorCommand, dt_s: float) -> None:
+        """Advance the driveline by ``dt_s`` [s] under the actuator command ``cmd``."""
+        p = self.p
+        book = self.book
+        eng = self.engine
+        # -------- clutches: open, lock
+        caps = (cmd.c1_torque_nm, cmd.c2_torque_nm if self.hybrid else 0.0, cmd.c3_torque_nm)
+        if self.l1 and caps[0] <= 0.0:
+            self.l1 = False
+        if self.l2 and caps[1] <= 0.0:
+            self.l2 = False
+        if self.l3 and caps[2] <= 0.0:
+            self.l3 = False
+        # -------- engine start / stop
+        if cmd.engine_on >= 0.5 and not self.engine_on:
+            self.engine_on = True
+            self.engine_starts += 1
+            e_fuel = p.engine_start_fuel_g * self.lhv_j_g
+            self.fuel_g += p.engine_start_fuel_g
+            book["fuel"] += e_fuel
+            ke0 = 0.5 * self.j_e * self.w_e ** 2
+            if not self.l1:
+                self.w_e = max(self.w_e, p.engine_idle_speed_rad_s)
+            book["engine_start"] += e_fuel - (0.5 * self.j_e * self.w_e ** 2 - ke0)
+        elif cmd.engine_on < 0.5 and self.engine_on:
+            self.engine_on = False
+            if not self.l1:
+                book["engine_stop"] += 0.5 * self.j_e * self.w_e ** 2
+                self.w_e = 0.0
+        tol = p.clutch_lock_speed_tol_rad_s
+        fd = self.fd
+        i_f = self.i_f
+        s1 = self.w_e - self.w_p
+        if not self.l1 and caps[0] > 0.0 and (abs(s1) < tol or s1 * self.s_prev[0] < 0.0):
+            self._snap(self.j_e, self.w_e, "c1_engagement")
+            self.l1 = True
+            self.w_e = self.w_p
+        s2 = self.w_f - i_f * self.w_p
+        if self.hybrid and not self.l2 and caps[1] > 0.0 and (abs(s2) < tol or s2 * self.s_prev[1] < 0.0):
+            self._snap(self.j_f * i_f * i_f, self.w_f / i_f, "c2_engagement")
+            self.l2 = True
+            self.w_f = i_f * self.w_p
+        s3 = self.i * self.w_p - fd * self.w_w
+        if not self.l3 and caps[2] > 0.0 and (abs(s3) < tol or s3 * self.s_prev[2] < 0.0):
+            k = self.i / fd
+            if k > 0.0:
+                self._snap(self.j_w * k * k, self.w_w / k, "c3_slip")
+                self.l3 = True
+                self.w_w = self.w_p * k
+        # -------- variator ratio: first-order lag and rate limit
+        rmin, rmax = p.cvt_ratio_min, p.cvt_ratio_max
+        i0 = self.i
+        target = min(rmax, max(rmin, cmd.cvt_ratio))
+        tau = p.cvt_ratio_time_constant_s
+        rate = (target - i0) / (tau if tau > dt_s else dt_s)
+        rlim = p.cvt_ratio_rate_max_per_s
+        rate = rlim if rate > rlim else (-rlim if rate < -rlim else rate)
+        i1 = min(rmax, max(rmin, i0 + rate * dt_s))
+        di = (i1 - i0) / dt_s
+        # -------- engine torque and fuel
+        w_e0 = self.w_e
+        if self.engine_on:
+            tq = cmd.engine_torque_nm
+            if tq > 0.0:
+                t_e = min(tq, eng.full_load(w_e0))
+                fuel_rate = eng.fuel_g_s(w_e0, t_e)
+            elif p.engine_fuel_cutoff and self.l1 and w_e0 >= p.engine_cutoff_min_speed_rad_s:
+                t_e = -eng.friction(w_e0)
+                fuel_rate = 0.0
+            else:
+                t_e = 0.0
+                fuel_rate = eng.fuel_g_s(w_e0, 0.0)
+        else:
+            t_e = -eng.friction(w_e0) if (self.l1 and w_e0 > 0.0) else 0.0
+            fuel_rate = 0.0
+        # -------- loss and clutch torques
+        w_p0, w_f0, w_w0 = self.w_p, self.w_f, self.w_w
+        if self.hybrid:
+            p_fl = self.fl_a + self.fl_b * w_f0
+            t_fl = (p_fl if p_fl > 0.0 else 0.0) / (w_f0 if w_f0 > 1.0 else 1.0)
+        else:
+            t_fl = 0.0
+        t_pump = p.cvt_pump_torque_nm * (w_p0 if w_p0 < 1.0 else 1.0)
+        drag = p.clutch_drag_torque_nm
+        s1 = w_e0 - w_p0
+        s2 = w_f0 - i_f * w_p0
+        s3 = i0 * w_p0 - fd * w_w0
+        t1 = 0.0 if self.l1 else _friction(s1, caps[0], drag, self.engine_on or w_e0 > 0.0)
+        t2 = 0.0 if (self.l2 or not self.hybrid) else _friction(s2, caps[1], drag, True)
+        t3 = 0.0 if self.l3 else _friction(s3, caps[2], drag, True)
+        self.s_prev = [s1, s2, s3]
+        # -------- road load and brake, eq. (3)
+        t_aero = self.c_aero * w_w0 * w_w0
+        t_roll = self.t_roll * (w_w0 / 0.1 if w_w0 < 0.1 else 1.0)
+        t_brake = cmd.brake_torque_nm
+        # -------- dynamics
+        j_g = self.j_p0 + (self.j_e if self.l1 else 0.0) + (self.j_f * i_f * i_f if self.l2 else 0.0)
+        t_g = -t_pump + (t_e if self.l1 else t1) + (-i_f * t_fl if self.l2 else i_f * t2)
+        eta = self.cvt_eta(self.t_p, i0)
+        if self.l3:
+            k = fd / i0                      # w_p = k w_w
+            dk = -k * di / i0
+            t_load = t_aero + t_roll + (t_brake if w_w0 > 0.0 else 0.0)
+            num = t_g - j_g * dk * w_w0
+            a = (eta * k * num - t_load) / (self.j_w + eta * k * k * j_g)
+            t_p = t_g - j_g * (k * a + dk * w_w0)
+            e_used = eta
+            if t_p < 0.0:
+                e_used = 1.0 / eta
+                a = (e_used * k * num - t_load) / (self.j_w + e_used * k * k * j_g)
+                t_p = t_g - j_g * (k * a + dk * w_w0)
+            t_s = e_used * t_p / i0
+            w_w1 = w_w0 + a * dt_s
+            if w_w1 < 0.0:
+                w_w1 = 0.0
+            w_p1 = w_w1 * fd / i1
+            if abs(t_s) > caps[2] * 1.0001:
+                self.l3 = False              # capacity exceeded: slips from the next step
+        else:
+            t_p = t3 * i0 / eta if t3 > 0.0 else t3 * i0 * eta
+            t_s = t3
+            w_p1 = w_p0 + (t_g - t_p) / j_g * dt_s
+            if w_p1 < 0.0:
+                w_p1 = 0.0
+            if w_w0 > 0.0 or t3 * fd > t_roll + t_brake:
+                w_w1 = w_w0 + (t3 * fd - t_aero - t_roll - t_brake) / self.j_w * dt_s
+            else:
+                w_w1 = w_w0                  # held at rest by brake / rolling resistance
+            if w_w1 < 0.0:
+                w_w1 = 0.0
+        self.t_p = t_p
+        # free bodies
+        if self.l1:
+            w_e1 = w_p1
+        elif self.engine_on:
+            w_e1 = w_e0 + (t_e - t1) / self.j_e * dt_s
+            if w_e1 < 0.0:
+                w_e1 = 0.0
+        else:
+            w_e1 = 0.0
+        if self.l2:
+            w_f1 = i_f * w_p1
+        elif self.hybrid:
+            w_f1 = w_f0 + (-t2 - t_fl) / self.j_f * dt_s
+            if w_f1 < 0.0:
+                w_f1 = 0.0
+        else:
+            w_f1 = 0.0
+        # -------- energy books (mean speeds over the step)
+        h = 0.5 * dt_s
+        wpm = (w_p0 + w_p1) * h
+        wwm = (w_w0 + w_w1) * h
+        wem = (w_e0 + w_e1) * h
+        wfm = (w_f0 + w_f1) * h
+        e_fuel = fuel_rate * dt_s * self.lhv_j_g
+        book["fuel"] += e_fuel
+        book["engine_loss"] += e_fuel - t_e * wem
+        book["flywheel_loss"] += t_fl * wfm
+        book["cvt_pump"] += t_pump * wpm
+        book["cvt_belt_loss"] += t_p * wpm - t_s * (i0 * w_p0 + i1 * w_p1) * h
+        book["aero_drag"] += t_aero * wwm
+        book["rolling_resistance"] += t_roll * wwm
+        if w_w0 > 0.0 or not self.l3:
+            book["friction_brake"] += t_brake * wwm
+        if not self.l1:
+            book["clutch_drag" if caps[0] <= 0.0 else "c1_engagement"] += t1 * (wem - wpm)
+        if self.hybrid and not self.l2:
+            book["clutch_drag" if caps[1] <= 0.0 else "c2_engagement"] += t2 * (wfm - i_f * wpm)
+        if not self.l3:
+            book["clutch_drag" if caps[2] <= 0.0 else "c3_slip"] += t3 * ((i0 * w_p0 + i1 * w_p1) * h - fd * wwm)
+        # -------- stall: a running engine dragged below half its idle speed dies
+        if self.engine_on and w_e1 < 0.5 * p.engine_idle_speed_rad_s and t_e >= 0.0 and self.t_on > 0.5:
+            self.engine_on = False
+            self.engine_stalls += 1
+        self.t_on = self.t_on + dt_s if self.engine_on else 0.0
+        # -------- commit
+        self.i = i1
+        self.w_p, self.w_w, self.w_e, self.w_f = w_p1, w_w1, w_e1, w_f1
+        self.fuel_rate = fuel_rate
+        self.fuel_g += fuel_rate * dt_s
+        self.distance_m += wwm * self.r
+        self.t += dt_s
+
+    # ------------------------------------------------------------------ books
+    def books(self) -> dict[str, float]:
+        """Energy books since reset [J]: every flow, the stored change and the residual."""
+        b = dict(self.book)
+        b["stored_change"] = self.stored_energy() - self.e_stored0
+        out = sum(v for k, v in b.items() if k != "fuel")
+        b["residual"] = b["fuel"] - out
+        return b
+
+
+def _friction(slip: float, cap: float, drag: float, active: bool) -> float:
+    """Torque a slipping clutch transmits in the direction of its slip [Nm]."""
+    t = cap if cap > 0.0 else (drag if active else 0.0)
+    if t == 0.0:
+        return 0.0
+    # smooth sign over 0.05 rad/s so a near-zero slip does not chatter
+    if slip > 0.05:
+        return t
+    if slip < -0.05:
+        return -t
+    return t * slip / 0.05

@@ -1,0 +1,187 @@
+"""Steering management, seed sec. III: eqs. (9)-(11) and the clutch-mode logic (ROS-free).
+
+Hybrid driveline
+    The engine runs only in charging sessions: it is started when the flywheel reaches
+    ``w_f^min`` and runs on ``T_e = Gamma(w_p)`` (eq. 9) until the flywheel reaches
+    ``w_f^max`` (seed: until ``w_p = w_f^min / i_f + Delta w_p``), then it is shut off.
+    Each tick, eq. (10) ``J (dw_p,d/dt) = Gamma(w_p,d) C1 - P_wd / w_p,d`` is integrated
+    one step (Heun) from the measured primary speed, giving ``w_p,d`` and the ratio
+    ``i_CVT,d = w_s / w_p,d`` (eq. 11, ``w_s = w_w / i_frg``).  ``J = i_f^2 J_f`` plus the
+    engine inertia when C1 is closed and the primary's own (the seed writes ``i_f^2 J_f``;
+    the others are the same physics and small).  Braking energy goes into the flywheel
+    until ``w_f^max``; the friction brake takes the rest.  Below the speed at which the CVT
+    at its lowest ratio still matches flywheel and wheels, C3 slips (launch) or opens.
+Direct driveline (seed V)
+    Same strategy with C1 = 1, C2 = 0, C3 = 1: eq. (10) with ``J_f = 0`` is algebraic,
+    ``Gamma(w_p) w_p = P_wd``, so ``w_p,d`` is the fuel-optimal speed for the power asked;
+    the engine idles at standstill and launches with C3 slipping.
+
+``step(demand, measurement, dt_s) -> Setpoints`` is called once per control tick.
+"""
+from __future__ import annotations
+
+from flywheel_hybrid.model.engine import EngineMap
+from flywheel_hybrid.model.modes import Mode
+from flywheel_hybrid.model.plant import flywheel_gear_ratio
+from flywheel_hybrid.model.signals import Measurement, Setpoints, WheelDemand
+
+SYNC_TOL_RAD_S = 2.0       # engine-primary speed match before C1 is asked to close
+LAUNCH_ETA_GUESS = 0.9     # variator efficiency assumed in the launch torque feed-forward
+
+
+class SteeringManagement:
+    """Online steering of either driveline.
+
+    Parameters
+    ----------
+    p : flywheel_hybrid.params.Params
+        Parameter set (``p.driveline`` selects the strategy).
+    engine : EngineMap, optional
+        Shared engine map.
+    """
+
+    def __init__(self, p, engine: EngineMap | None = None):
+        self.p = p
+        self.engine = engine or EngineMap(p)
+        self.hybrid = p.driveline == "hybrid"
+        self.i_f = flywheel_gear_ratio(p, self.engine)
+        self.fd = p.final_drive_ratio
+        self.j_fp = p.flywheel_inertia_kg_m2 * self.i_f ** 2
+        self.charging = False
+        self.following = False
+        self.w_pd = 0.0
+
+    # ------------------------------------------------------------------ eq. (10)
+    def eq10_rhs(self, w_p: float, p_wd: float, engine_coupled: bool, j: float) -> float:
+        """dw_p,d/dt of eq. (10) [rad/s^2] at primary speed ``w_p`` for wheel power ``p_wd``."""
+        gamma = self.engine.gamma(w_p) if engine_coupled else 0.0
+        w = w_p if w_p > 1.0 else 1.0
+        return (gamma - p_wd / w) / j
+
+    def eq10_step(self, w_p: float, p_wd: float, engine_coupled: bool, dt_s: float) -> float:
+        """One Heun step of eq. (10) from ``w_p`` over ``dt_s``: the next w_p,d [rad/s]."""
+        j = self.j_fp + self.p.cvt_primary_inertia_kg_m2 + (self.p.engine_inertia_kg_m2 if engine_coupled else 0.0)
+        k1 = self.eq10_rhs(w_p, p_wd, engine_coupled, j)
+        k2 = self.eq10_rhs(w_p + dt_s * k1, p_wd, engine_coupled, j)
+        return w_p + 0.5 * dt_s * (k1 + k2)
+
+    # ------------------------------------------------------------------ step
+    def step(self, d: WheelDemand, m: Measurement, dt_s: float) -> Setpoints:
+        """Setpoints for this tick from the wheel demand ``d`` and the measurement ``m``."""
+        if self.hybrid:
+            return self._hybrid(d, m, dt_s)
+        return self._direct(d, m)
+
+    def _hybrid(self, d: WheelDemand, m: Measurement, dt_s: float) -> Setpoints:
+        p = self.p
+        fd, i_f = self.fd, self.i_f
+        rmin, rmax = p.cvt_ratio_min, p.cvt_ratio_max
+        w_f = m.flywheel_speed_rad_s
+        w_p = m.primary_speed_rad_s
+        w_cap = p.flywheel_max_speed_rad_s / i_f
+        if not self.charging and w_f <= p.flywheel_min_speed_rad_s:
+            self.charging = True
+        elif self.charging and w_f >= p.flywheel_max_speed_rad_s:
+            self.charging = False
+        standstill = m.vehicle_speed_m_s < p.standstill_speed_m_s and d.torque_nm <= 0.0
+        engine_on = self.charging and not (standstill and not p.charge_at_standstill)
+        w_grp = w_f / i_f                       # primary speed the flywheel imposes via C2
+        c1_locked = m.c1_locked >= 0.5
+        # the decoupled engine synchronises to the primary (never below its idle speed)
+        w_sync = w_grp if w_grp > p.engine_idle_speed_rad_s else p.engine_idle_speed_rad_s
+        synced = abs(m.engine_speed_rad_s - w_sync) < SYNC_TOL_RAD_S
+        c1 = 1 if engine_on and (c1_locked or synced) else 0
+        c2 = 0 if (standstill and p.decouple_flywheel_at_standstill and not self.charging) else 1
+        ws_wheel = m.wheel_speed_rad_s * fd     # secondary speed the wheels need
+        can_lock = ws_wheel >= rmin * w_grp
+        brake = 0.0
+        c3_torque = 0.0
+        w_pd = w_grp
+        t_e = self.engine.gamma(w_p) if c1_locked else 0.0
+        ratio = rmin
+        if standstill:
+            c3 = 0
+            brake = -d.torque_nm
+        elif m.c3_locked < 0.5 and not can_lock:
+            if d.torque_nm > 0.0 and c2:
+                c3 = 1
+                c3_torque = d.torque_nm / fd
+            else:
+                c3 = 0
+                brake = -d.torque_nm if d.torque_nm < 0.0 else 0.0
+        else:
+            c3 = 1
+            # eq. (10) is integrated as its own state while C3 holds; it restarts from the
+            # measured primary speed whenever the driveline was not following it.
+            w_start = self.w_pd if (self.following and m.c3_locked >= 0.5) else w_p
+            w_free = self.eq10_step(w_start, d.power_w, c1_locked, dt_s)
+            w_pd = w_free if w_free < w_cap else w_cap
+            # the CVT can realise only w_s / rmax .. w_s / rmin
+            lo_w, hi_w = ws_wheel / rmax, ws_wheel / rmin
+            w_pd = lo_w if w_pd < lo_w else (hi_w if w_pd > hi_w else w_pd)
+            ratio = ws_wheel / w_pd if w_pd > 1.0 else rmax
+            if d.power_w <= 0.0 and w_free > hi_w:
+                # CVT at its lowest ratio: the wheels would drag the flywheel down, so C3
+                # opens and the friction brake takes the braking
+                c3 = 0
+                brake = -d.torque_nm if d.torque_nm < 0.0 else 0.0
+            elif d.power_w < 0.0:
+                if w_free > w_cap:
+                    dw_free = w_free - w_p
+                    frac = (w_cap - w_p) / dw_free if w_cap > w_p else 0.0
+                    brake = (1.0 - frac) * -d.torque_nm
+            ratio = rmin if ratio < rmin else (rmax if ratio > rmax else ratio)
+        self.following = c3 == 1 and not standstill and (m.c3_locked >= 0.5 or can_lock)
+        self.w_pd = w_pd
+        speed_target = w_sync if (engine_on and not c1_locked) else 0.0
+        mode = Mode.from_clutches(c1, c2, c3)
+        return Setpoints(ratio, t_e, speed_target, 1.0 if engine_on else 0.0, float(c1), float(c2),
+                         float(c3), c3_torque, brake if brake > 0.0 else 0.0, float(mode), w_pd)
+
+    def _direct(self, d: WheelDemand, m: Measurement) -> Setpoints:
+        p = self.p
+        fd = self.fd
+        rmin, rmax = p.cvt_ratio_min, p.cvt_ratio_max
+        w_p = m.primary_speed_rad_s
+        ws_wheel = m.wheel_speed_rad_s * fd
+        w_lock = ws_wheel / rmin                # primary speed with C3 closed at the lowest ratio
+        standstill = m.vehicle_speed_m_s < p.standstill_speed_m_s and d.torque_nm <= 0.0
+        brake = -d.torque_nm if d.torque_nm < 0.0 else 0.0
+        c3_torque = 0.0
+        t_e = 0.0
+        speed_target = 0.0
+        ratio = rmin
+        w_pd = p.engine_idle_speed_rad_s
+        c1 = 1
+        if standstill:
+            c3 = 0
+            speed_target = p.engine_idle_speed_rad_s
+        elif m.c3_locked < 0.5 and w_lock < p.launch_engine_speed_rad_s:
+            if d.torque_nm > 0.0:
+                c3 = 1
+                c3_torque = d.torque_nm / fd
+                speed_target = p.launch_engine_speed_rad_s
+                t_e = c3_torque * rmin / LAUNCH_ETA_GUESS
+                w_pd = speed_target
+            else:
+                c3 = 0
+                speed_target = p.engine_idle_speed_rad_s
+        elif m.c3_locked >= 0.5 and d.torque_nm <= 0.0 and w_lock < 1.05 * p.engine_idle_speed_rad_s:
+            c3 = 0                              # about to stop: decouple above idle
+            speed_target = p.engine_idle_speed_rad_s
+        else:
+            c3 = 1
+            lo = max(p.direct_min_engine_speed_rad_s, ws_wheel / rmax)
+            if d.power_w > 0.0:
+                w_pd = self.engine.optimal_speed_for_power(d.power_w)
+                w_pd = lo if w_pd < lo else w_pd
+                t_e = d.power_w / (w_p if w_p > 1.0 else 1.0)
+            else:
+                w_pd = lo
+            w_pd = w_lock if w_pd > w_lock else w_pd
+            ratio = ws_wheel / w_pd if w_pd > 1.0 else rmax
+            ratio = rmin if ratio < rmin else (rmax if ratio > rmax else ratio)
+        self.w_pd = w_pd
+        mode = Mode.from_clutches(c1, 0, c3)
+        return Setpoints(ratio, t_e, speed_target, 1.0, float(c1), 0.0, float(c3), c3_torque,
+                         brake, float(mode), w_pd)

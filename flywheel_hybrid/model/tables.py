@@ -1,0 +1,97 @@
+"""Fast scalar look-up tables on evenly spaced grids (ROS-free).
+
+The control loop runs at 100 Hz for thousands of ticks in Python, so look-ups are plain
+float arithmetic (no bisection, no numpy scalars).  Out-of-table inputs are clamped to the
+table edge: the edge value is held, which every caller documents.
+"""
+from __future__ import annotations
+
+from typing import Sequence
+
+
+class Table1D:
+    """Linear interpolation ``y(x)`` on an evenly spaced grid, edge values held outside.
+
+    Parameters
+    ----------
+    x : sequence of float
+        Evenly spaced, increasing breakpoints (at least 2).
+    y : sequence of float
+        Values at the breakpoints, same length.
+    """
+
+    __slots__ = ("x0", "dx", "inv_dx", "n", "y", "x_last")
+
+    def __init__(self, x: Sequence[float], y: Sequence[float]):
+        if len(x) != len(y) or len(x) < 2:
+            raise ValueError("Table1D needs equal-length x and y with at least 2 points")
+        self.x0 = float(x[0])
+        self.dx = (float(x[-1]) - self.x0) / (len(x) - 1)
+        if self.dx <= 0:
+            raise ValueError("Table1D breakpoints must increase")
+        self.inv_dx = 1.0 / self.dx
+        self.n = len(x)
+        self.x_last = float(x[-1])
+        self.y = [float(v) for v in y]
+
+    def __call__(self, x: float) -> float:
+        u = (x - self.x0) * self.inv_dx
+        if u <= 0.0:
+            return self.y[0]
+        n1 = self.n - 1
+        if u >= n1:
+            return self.y[n1]
+        i = int(u)
+        f = u - i
+        y = self.y
+        return y[i] + f * (y[i + 1] - y[i])
+
+
+class Table2D:
+    """Bilinear interpolation ``z(x, y)`` on an evenly spaced grid, edges held outside.
+
+    Parameters
+    ----------
+    x, y : sequence of float
+        Evenly spaced, increasing breakpoints of the rows and columns.
+    z : sequence of float
+        Values, row-major: ``z[i * len(y) + j]`` belongs to ``(x[i], y[j])``.
+    """
+
+    __slots__ = ("x0", "inv_dx", "nx", "y0", "inv_dy", "ny", "z")
+
+    def __init__(self, x: Sequence[float], y: Sequence[float], z: Sequence[float]):
+        if len(z) != len(x) * len(y) or len(x) < 2 or len(y) < 2:
+            raise ValueError("Table2D needs len(z) == len(x) * len(y) and >= 2 breakpoints each")
+        self.x0 = float(x[0])
+        self.inv_dx = (len(x) - 1) / (float(x[-1]) - self.x0)
+        self.nx = len(x)
+        self.y0 = float(y[0])
+        self.inv_dy = (len(y) - 1) / (float(y[-1]) - self.y0)
+        self.ny = len(y)
+        self.z = [[float(z[i * len(y) + j]) for j in range(len(y))] for i in range(len(x))]
+
+    def __call__(self, x: float, y: float) -> float:
+        u = (x - self.x0) * self.inv_dx
+        nx1 = self.nx - 1
+        if u <= 0.0:
+            i, fu = 0, 0.0
+        elif u >= nx1:
+            i, fu = nx1 - 1, 1.0
+        else:
+            i = int(u)
+            fu = u - i
+        v = (y - self.y0) * self.inv_dy
+        ny1 = self.ny - 1
+        if v <= 0.0:
+            j, fv = 0, 0.0
+        elif v >= ny1:
+            j, fv = ny1 - 1, 1.0
+        else:
+            j = int(v)
+            fv = v - j
+        r0 = self.z[i]
+        r1 = self.z[i + 1]
+        a = r0[j] + fv * (r0[j + 1] - r0[j])
+        b = r1[j] + fv * (r1[j + 1] - r1[j])
+        return a + fu * (b - a)
