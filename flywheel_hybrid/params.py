@@ -214,6 +214,11 @@ SCHEMA: tuple[ParamSpec, ...] = (
        " (deterministic); false = wall-clock rate."),
     _p("heartbeat_timeout_s", "double", 0.1, "s", 0.01, 10.0, "assumed (Autoware gate 0.5 s)",
        "Real-time mode: a command older than this puts the receiver into its safe state."),
+    _p("plant_wait_for_subscribers", "int", 4, "-", 0, 64, "assumed",
+       "Graph start: the plant starts tick 0 once this many nodes subscribe to its measurement"
+       " (driver, pedal translation, steering, controllers; +1 with the recorder)."),
+    _p("record_dir", "string", "recordings", "-", None, None, "assumed",
+       "Recorder: directory for the MCAP file, the per-tick CSV and the summary JSON."),
     _p("lockstep_timeout_s", "double", 5.0, "s", 0.1, 600.0, "assumed",
        "Lockstep mode: wall time the plant waits for a tick's commands before it goes safe and"
        " stops."),
@@ -290,7 +295,11 @@ def check_value(spec: ParamSpec, value: Any, where: str = "") -> Any:
         for i, v in enumerate(value):
             out.append(_check_number(spec, v, bad, f"element {i} "))
         return tuple(out)
-    if spec.kind in ("double", "int"):
+    if spec.kind == "int":
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad(f"expected an integer, got {value!r}")
+        return int(_check_number(spec, value, bad, ""))
+    if spec.kind == "double":
         return _check_number(spec, value, bad, "")
     raise bad(f"unknown kind {spec.kind}")
 

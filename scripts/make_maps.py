@@ -63,9 +63,15 @@ def cvt_eta(tq, i):
     return min(0.95, max(0.75, e))
 
 
+def _num(x):
+    """A float literal ROS 2's YAML parser reads as double (always with a '.')."""
+    t = f"{x:.6g}"
+    return t if ("." in t or "e" in t) else t + ".0"
+
+
 def _fmt(xs, per_line=8, indent=6):
     pad = " " * indent
-    rows = [", ".join(f"{x:.6g}" for x in xs[i:i + per_line]) for i in range(0, len(xs), per_line)]
+    rows = [", ".join(_num(x) for x in xs[i:i + per_line]) for i in range(0, len(xs), per_line)]
     return "[\n" + ",\n".join(pad + r for r in rows) + "]"
 
 

@@ -1,0 +1,1 @@
+"""The rclpy nodes of the graph; the only package (with ``launcher``) that imports ROS."""

@@ -1,0 +1,257 @@
+"""What every node of the graph shares: parameters, contract I/O, refusal counting, spinning.
+
+Nodes stay thin: a node declares the parameter schema (``flywheel_hybrid.params``) with
+descriptors (unit, range, source; read-only), builds the ROS-free core object from the
+validated set, wires the contract topics, converts arrays <-> signals, and steps the core.
+
+Spinning: the graph is event driven (each node answers its inputs of a tick).  rclpy's
+executor costs about 1 ms per callback here, which caps a 5-hop lockstep chain near
+350 ticks/s on 2 cores, so :class:`Spinner` waits on a wait set and takes messages
+directly (the pattern of ``rclpy.wait_for_message``), about 3x faster; if the rclpy build
+lacks that interface it falls back to ``SingleThreadedExecutor.spin_once``.
+"""
+from __future__ import annotations
+
+import json
+import signal
+import sys
+import time
+from collections import Counter
+
+import rclpy
+from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.exceptions import ParameterException
+from rclpy.node import Node
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.signals import SignalHandlerOptions
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
+
+from flywheel_hybrid import contract
+from flywheel_hybrid.params import SCHEMA, ParameterError, Params, load_params
+
+try:   # the wait-set interface rclpy itself uses in wait_for_message
+    from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+    _HAVE_WAITSET = hasattr(_rclpy, "WaitSet")
+except ImportError:  # pragma: no cover - depends on the rclpy build
+    _rclpy = None
+    _HAVE_WAITSET = False
+
+_KIND_TYPE = {
+    "double": ParameterType.PARAMETER_DOUBLE,
+    "int": ParameterType.PARAMETER_INTEGER,
+    "bool": ParameterType.PARAMETER_BOOL,
+    "string": ParameterType.PARAMETER_STRING,
+    "double_array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+}
+
+
+def control_qos() -> QoSProfile:
+    """QoS of every control topic: RELIABLE, TRANSIENT_LOCAL, KEEP_LAST(contract.QOS_DEPTH)."""
+    return QoSProfile(depth=contract.QOS_DEPTH, history=HistoryPolicy.KEEP_LAST,
+                      reliability=ReliabilityPolicy.RELIABLE, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+def status_qos() -> QoSProfile:
+    """QoS of the status topic: RELIABLE, TRANSIENT_LOCAL, depth 50 (late joiners see the end)."""
+    return QoSProfile(depth=50, history=HistoryPolicy.KEEP_LAST, reliability=ReliabilityPolicy.RELIABLE,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL)
+
+
+class Stop(Exception):
+    """Raised inside a node to end it cleanly."""
+
+
+class GraphNode(Node):
+    """Base of the graph's nodes: parameters, contract publishers/subscribers, refusals."""
+
+    def __init__(self, name: str):
+        super().__init__(name)
+        self.stop_requested = False
+        self.refused = Counter()
+        self.last_reason: dict[str, str] = {}
+        self._last_warn = 0.0
+        self.p = self._declare_params()
+        self.dt = self.p.control_period_s
+        self._status_pub = self.create_publisher(String, contract.STATUS.name, status_qos())
+
+    # -------------------------------------------------------------- parameters
+    def _declare_params(self) -> Params:
+        defaults = load_params()
+        values = {}
+        for spec in SCHEMA:
+            desc = ParameterDescriptor(
+                name=spec.name, type=_KIND_TYPE[spec.kind], read_only=True,
+                description=f"{spec.description} [{spec.unit}] source: {spec.source}")
+            if spec.kind == "double" and spec.lo is not None:
+                desc.floating_point_range = [FloatingPointRange(from_value=float(spec.lo), to_value=float(spec.hi),
+                                                                step=0.0)]
+            elif spec.kind == "int" and spec.lo is not None:
+                desc.integer_range = [IntegerRange(from_value=int(spec.lo), to_value=int(spec.hi), step=1)]
+            elif spec.kind == "string" and spec.choices:
+                desc.additional_constraints = f"one of {list(spec.choices)}"
+            default = defaults[spec.name]
+            if isinstance(default, tuple):
+                default = list(default)
+            try:
+                param = self.declare_parameter(spec.name, default, desc)
+                values[spec.name] = _plain(param.value)
+            except (ParameterException, TypeError, ValueError) as e:
+                raise ParameterError(f"parameter '{spec.name}' refused: {e}") from None
+        return Params(values, {k: "ros parameter" for k in values})
+
+    # -------------------------------------------------------------- contract I/O
+    def contract_pub(self, topic: contract.Topic):
+        """Publisher of a contract topic; returns ``publish(tick, signal)``."""
+        pub = self.create_publisher(Float64MultiArray, topic.name, control_qos())
+        dim = [MultiArrayDimension(label=topic.signal.__name__, size=topic.size, stride=topic.size)]
+
+        def publish(tick: int, sig) -> None:
+            msg = Float64MultiArray()
+            msg.layout.dim = dim
+            msg.data = contract.encode(tick, sig)
+            pub.publish(msg)
+
+        publish.pub = pub
+        return publish
+
+    def contract_sub(self, topic: contract.Topic, handler, check=None):
+        """Subscribe to a contract topic; ``handler(tick, signal)`` gets only valid input.
+
+        ``check(signal)`` may add node-specific refusals by returning a reason string.
+        A refused message is logged (at most once a second), counted per topic, reported
+        on ``status`` and never reaches the core.
+        """
+        def cb(msg):
+            try:
+                tick, sig = contract.decode(topic, msg.data)
+                reason = check(sig) if check else None
+                if reason:
+                    raise contract.ContractError(f"{topic.name}: {reason}")
+            except contract.ContractError as e:
+                self.refuse(topic.name, str(e))
+                return
+            handler(tick, sig)
+
+        return self.create_subscription(Float64MultiArray, topic.name, cb, control_qos())
+
+    def refuse(self, topic: str, reason: str) -> None:
+        """Count and report a refused input."""
+        self.refused[topic] += 1
+        self.last_reason[topic] = reason
+        now = time.monotonic()
+        if now - self._last_warn > 1.0:
+            self._last_warn = now
+            self.get_logger().warning(f"refused input: {reason} (refused so far: {dict(self.refused)})")
+            self.status("running")
+
+    def status(self, state: str, **extra) -> None:
+        """Publish this node's status JSON."""
+        doc = {"node": self.get_name(), "state": state, "refused": dict(self.refused),
+               "last_reason": self.last_reason}
+        doc.update(extra)
+        self._status_pub.publish(String(data=json.dumps(doc, allow_nan=False)))
+
+    # -------------------------------------------------------------- lifetime
+    def on_shutdown(self) -> None:
+        """Hook: a node's last words (recorder closes its file here)."""
+
+
+def _plain(v):
+    if isinstance(v, (list, tuple)) or type(v).__name__ == "array":
+        return [float(x) for x in v]
+    return v
+
+
+class Spinner:
+    """Runs a node's subscription callbacks, fast (wait set) or via the executor."""
+
+    def __init__(self, node: Node):
+        self.node = node
+        self.subs = list(node.subscriptions)
+        if _HAVE_WAITSET:
+            self.ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, node.context.handle)
+            self.executor = None
+        else:
+            from rclpy.executors import SingleThreadedExecutor
+            self.executor = SingleThreadedExecutor(context=node.context)
+            self.executor.add_node(node)
+
+    def once(self, timeout_s: float) -> None:
+        """Wait up to ``timeout_s`` for input and run the callbacks of what arrived."""
+        if self.executor is not None:
+            self.executor.spin_once(timeout_sec=timeout_s)
+            return
+        ws = self.ws
+        ws.clear_entities()
+        for s in self.subs:
+            ws.add_subscription(s.handle)
+        ws.wait(int(timeout_s * 1e9))
+        ready = ws.get_ready_entities("subscription")
+        for s in self.subs:
+            if s.handle.pointer in ready:
+                while True:
+                    r = s.handle.take_message(s.msg_type, s.raw)
+                    if r is None:
+                        break
+                    s.callback(r[0])
+
+
+def run_node(factory, args=None, loop=None) -> int:
+    """Create, spin and tear down a node; SIGINT/SIGTERM end it cleanly.
+
+    Parameters
+    ----------
+    factory : callable
+        Builds the node (after ``rclpy.init``).
+    loop : callable, optional
+        ``loop(node, spinner)`` replaces the default event loop (the plant's clocked loop).
+    """
+    rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    node = None
+    code = 0
+    try:
+        node = factory()
+
+        def _stop(signum, frame):
+            node.stop_requested = True
+        signal.signal(signal.SIGINT, _stop)
+        signal.signal(signal.SIGTERM, _stop)
+        spinner = Spinner(node)
+        node.status("ready")
+        if loop is not None:
+            code = loop(node, spinner) or 0
+        else:
+            while not node.stop_requested:
+                spinner.once(0.1)
+    except ParameterError as e:
+        print(f"[{getattr(factory, '__name__', 'node')}] parameter error: {e}", file=sys.stderr)
+        code = 2
+    except Stop:
+        code = 0
+    finally:
+        if node is not None:
+            try:
+                node.on_shutdown()
+                node.status("stopped")
+            finally:
+                node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+class Pairing:
+    """Joins the inputs of one tick: ``put(i, tick, value)`` returns all values once complete."""
+
+    def __init__(self, n: int):
+        self.n = n
+        self.slots: list[dict[int, object]] = [{} for _ in range(n)]
+
+    def put(self, i: int, tick: int, value) -> tuple | None:
+        self.slots[i][tick] = value
+        if all(tick in s for s in self.slots):
+            out = tuple(s.pop(tick) for s in self.slots)
+            for s in self.slots:          # drop anything older than the completed tick
+                for t in [t for t in s if t < tick]:
+                    del s[t]
+            return out
+        return None
