@@ -215,7 +215,7 @@ def main_launch(args) -> int:
     if batch:
         extra["batch"] = {dl: {k: v for k, v in r.items()} for dl, r in batch.items()}
         extra["batch_vs_distributed_fuel_rel_diff"] = {
-            dl: abs(runs[dl]["fuel_g"] - batch[dl]["fuel_g"]) / batch[dl]["fuel_g"] for dl in batch}
+            dl: _rel(runs[dl]["fuel_g"], batch[dl]["fuel_g"]) for dl in batch}
     doc = report.document(cycle, runs, params, extra) if runs else {"graph": graph_doc, **extra}
     mode = "real time" if args.realtime else "lockstep"
     if runs:
@@ -240,6 +240,11 @@ def main_launch(args) -> int:
         report.write_json(args.json, doc)
         print(f"wrote {args.json}")
     return 0 if ok else 1
+
+
+def _rel(a: float, b: float) -> float:
+    """|a - b| / b, or |a - b| where b is 0 (a cycle the flywheel covers alone)."""
+    return abs(a - b) / b if b > 0.0 else abs(a - b)
 
 
 def _graph_doc(graphs: dict) -> dict:

@@ -123,8 +123,9 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _p("engine_start_fuel_g", "double", 0.2, "g", 0.0, 10.0, "assumed (about 1 s of idling)",
        "Fuel cost of one engine start (crank and first firings), booked as start loss."),
     _p("engine_fuel_cutoff", "bool", True, "-", None, None, "assumed (standard since the 1980s)",
-       "Cut fuel when the coupled engine is asked for zero or negative torque above"
-       " engine_cutoff_min_speed_rad_s; it then drags with its friction torque."),
+       "Cut fuel when the running engine is asked for negative torque above"
+       " engine_cutoff_min_speed_rad_s (overrun, or slowing the decoupled engine to"
+       " synchronise); it then drags with its friction torque."),
     _p("engine_cutoff_min_speed_rad_s", "double", 105.0, "rad/s", 0.0, 300.0, "assumed (1000 rpm)",
        "Lowest speed at which overrun fuel cut-off is allowed."),
     _p("engine_sync_rate_rad_s2", "double", 800.0, "rad/s^2", 10.0, 10000.0, "assumed",

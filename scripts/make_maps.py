@@ -34,8 +34,8 @@ LHV_J_KG = 43.0e6
 HERE = os.path.dirname(os.path.abspath(__file__))
 CONFIG = os.path.join(os.path.dirname(HERE), "config")
 
-SPEEDS = [60.0 + 40.0 * k for k in range(15)]          # 60 .. 620 rad/s
-TORQUES = [10.0 * k for k in range(16)]               # 0 .. 150 Nm
+SPEEDS = [60.0 + 20.0 * k for k in range(29)]          # 60 .. 620 rad/s
+TORQUES = [5.0 * k for k in range(31)]                # 0 .. 150 Nm
 CVT_TORQUES = [10.0 * k for k in range(21)]           # 0 .. 200 Nm
 CVT_RATIOS = [round(0.4 + 0.1 * k, 10) for k in range(22)]  # 0.4 .. 2.5
 

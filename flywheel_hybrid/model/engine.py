@@ -67,16 +67,11 @@ class EngineMap:
         self.speed_min_rad_s = float(speeds[0])
         self.speed_max_rad_s = float(speeds[-1])
         self.line = self._derive_line(p.engine_best_range_bsfc_tolerance)
-        # Gamma(w) on an even speed grid through the optimal points (eq. 9).
-        w = self.line.speed_rad_s
-        t = self.line.torque_nm
-        grid = np.linspace(self.speed_min_rad_s, self.speed_max_rad_s, 141)
-        gamma = np.interp(grid, w, t)
-        below = grid < w[0]
-        gamma[below] = [self.full_load(x) * t[0] / self.full_load(w[0]) for x in grid[below]]
-        self.gamma = Table1D(grid, gamma)
+        self.gamma = Table1D(self.line.speed_rad_s, self.line.torque_nm)
         # w*(P): fuel-optimal speed for a power (direct driveline, eq. 10 with J_f = 0).
-        self.optimal_speed_for_power = Table1D(self.line.power_w, w)
+        p_even = np.linspace(self.line.power_w[0], self.line.power_w[-1], 281)
+        self.optimal_speed_for_power = Table1D(p_even, np.interp(p_even, self.line.power_w,
+                                                                 self.line.speed_rad_s))
 
     def fuel_g_s(self, speed_rad_s: float, torque_nm: float) -> float:
         """Fuel rate of the running engine [g/s], never below the idle fuel.
@@ -92,31 +87,41 @@ class EngineMap:
         return f if f > self.idle_fuel_g_s else self.idle_fuel_g_s
 
     def _derive_line(self, tol: float) -> OptimalLine:
+        """Fuel-optimal point of every power, smoothed into Gamma(w), and the best range.
+
+        The iso-power optimum of a bilinear map sits on the map's grid speeds over power
+        bands (kinks of the interpolant), which would make Gamma multi-valued; Gamma is
+        therefore the least-squares cubic through those optima, kept below 95 % of full
+        load.  The line, its powers w Gamma(w) and its BSFC are then evaluated on an even
+        speed grid, and the best range is where that BSFC is within ``tol`` of its minimum.
+        """
         ws = np.linspace(self.speed_min_rad_s, self.speed_max_rad_s, 561)
         tmax = np.array([self.full_load(x) for x in ws])
         pmax = float(np.max(ws * tmax))
-        powers = np.linspace(1000.0, 0.98 * pmax, 160)
-        best_w, best_t, bsfc = [], [], []
-        fuel_tab = np.array(self._fuel.z)
-        sp = np.linspace(self._fuel.x0, self._fuel.x0 + (self._fuel.nx - 1) / self._fuel.inv_dx, self._fuel.nx)
-        tg = np.linspace(self._fuel.y0, self._fuel.y0 + (self._fuel.ny - 1) / self._fuel.inv_dy, self._fuel.ny)
-        for pw in powers:
+        fz = self._fuel
+        sp = np.linspace(fz.x0, fz.x0 + (fz.nx - 1) / fz.inv_dx, fz.nx)
+        tg = np.linspace(fz.y0, fz.y0 + (fz.ny - 1) / fz.inv_dy, fz.ny)
+        ztab = np.array(fz.z)
+        w_opt, t_opt = [], []
+        for pw in np.linspace(2000.0, 0.9 * pmax, 200):
             tq = pw / ws
-            ok = tq <= tmax
-            fuel = _bilinear(sp, tg, fuel_tab, ws, tq)
-            fuel[~ok] = np.inf
+            fuel = _bilinear(sp, tg, ztab, ws, tq)
+            fuel[tq > tmax] = np.inf
             k = int(np.argmin(fuel))
-            best_w.append(ws[k])
-            best_t.append(tq[k])
-            bsfc.append(fuel[k] / pw * 3.6e6)
-        best_w = np.maximum.accumulate(np.array(best_w))   # the line is monotone in speed
-        best_t = powers / best_w
-        bsfc = np.array([self._fuel(w, t) / p * 3.6e6 for w, t, p in zip(best_w, best_t, powers)])
+            w_opt.append(ws[k])
+            t_opt.append(tq[k])
+        w_opt, t_opt = np.array(w_opt), np.array(t_opt)
+        coef = np.polyfit(w_opt, t_opt, 3)
+        grid = np.linspace(w_opt.min(), w_opt.max(), 281)
+        gamma = np.minimum(np.polyval(coef, grid), 0.95 * np.array([self.full_load(x) for x in grid]))
+        power = grid * gamma
+        if np.any(np.diff(power) <= 0.0):
+            raise ValueError("engine map: the derived optimal line's power does not rise with speed")
+        bsfc = _bilinear(sp, tg, ztab, grid, gamma) / power * 3.6e6
         bmin = float(np.min(bsfc))
         inside = np.nonzero(bsfc <= (1.0 + tol) * bmin)[0]
-        lo, hi = float(best_w[inside[0]]), float(best_w[inside[-1]])
-        return OptimalLine(powers, best_w, best_t, bsfc, (lo, hi), bmin)
-
+        lo, hi = float(grid[inside[0]]), float(grid[inside[-1]])
+        return OptimalLine(power, grid, gamma, bsfc, (lo, hi), bmin)
 
 def _bilinear(x, y, z, xq, yq):
     """Vectorised bilinear look-up on an even grid, edges held (same rule as Table2D)."""

@@ -43,6 +43,31 @@ BOOK_KEYS = (
 )
 
 
+def wheel_acceleration_eq2(i_cvt: float, di_cvt_dt: float, w_w: float, t_e: float, t_w: float, j_e: float,
+                           j_f: float, i_f: float, j_w: float, i_frg: float) -> float:
+    """Seed eq. (2), with the derivative term as corrected in REFERENCE.md [rad/s^2].
+
+    ``(i^2 i_frg T_e + di/dt (J_e + i_f^2 J_f) w_w - i^3 i_frg^2 T_w) /
+    (i (i^2 i_frg^2 J_w + J_e + i_f^2 J_f))`` for a lossless driveline with C1 = C2 = C3 = 1.
+
+    Parameters
+    ----------
+    i_cvt, di_cvt_dt : float
+        CVT ratio [-] and its rate [1/s].
+    w_w : float
+        Wheel speed [rad/s].
+    t_e, t_w : float
+        Engine torque and wheel load torque [Nm].
+    j_e, j_f, j_w : float
+        Engine, flywheel and wheel inertia [kg m^2].
+    i_f, i_frg : float
+        Flywheel gear and final reduction speed ratios [-] (``w_w = i_frg w_s``).
+    """
+    j_p = j_e + i_f * i_f * j_f
+    num = i_cvt ** 2 * i_frg * t_e + di_cvt_dt * j_p * w_w - i_cvt ** 3 * i_frg ** 2 * t_w
+    return num / (i_cvt * (i_cvt ** 2 * i_frg ** 2 * j_w + j_p))
+
+
 class CvtEfficiency:
     """Variator efficiency eta(|T_p|, i_CVT) from the config table (edges held outside)."""
 
@@ -228,7 +253,7 @@ class Driveline:
             if tq > 0.0:
                 t_e = min(tq, eng.full_load(w_e0))
                 fuel_rate = eng.fuel_g_s(w_e0, t_e)
-            elif p.engine_fuel_cutoff and self.l1 and w_e0 >= p.engine_cutoff_min_speed_rad_s:
+            elif p.engine_fuel_cutoff and tq < 0.0 and w_e0 >= p.engine_cutoff_min_speed_rad_s:
                 t_e = -eng.friction(w_e0)
                 fuel_rate = 0.0
             else:

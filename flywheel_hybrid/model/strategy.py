@@ -27,6 +27,11 @@ from flywheel_hybrid.model.signals import Measurement, Setpoints, WheelDemand
 
 SYNC_TOL_RAD_S = 2.0       # engine-primary speed match before C1 is asked to close
 LAUNCH_ETA_GUESS = 0.9     # variator efficiency assumed in the launch torque feed-forward
+BOOST_RATIO = 0.995        # hybrid: CVT this close to its top ratio with drive demand -> direct mode
+BOOST_EXIT = 0.9           # back to the flywheel once w_s < BOOST_EXIT * i_max * w_f / i_f
+OVERRUN_TORQUE_NM = -1.0
+FULL_TOL_RAD_S = 0.5       # primary this close to w_f^max / i_f counts as a full flywheel
+FULL_HYST_RAD_S = 4.0      # ... until it has fallen this far below (or the driver drives)   # any negative engine torque request means overrun (fuel cut-off)
 
 
 class SteeringManagement:
@@ -48,6 +53,9 @@ class SteeringManagement:
         self.fd = p.final_drive_ratio
         self.j_fp = p.flywheel_inertia_kg_m2 * self.i_f ** 2
         self.charging = False
+        self.boost = False
+        self.boost_entries = 0
+        self.full = False
         self.following = False
         self.w_pd = 0.0
 
@@ -84,15 +92,29 @@ class SteeringManagement:
         elif self.charging and w_f >= p.flywheel_max_speed_rad_s:
             self.charging = False
         standstill = m.vehicle_speed_m_s < p.standstill_speed_m_s and d.torque_nm <= 0.0
-        engine_on = self.charging and not (standstill and not p.charge_at_standstill)
         w_grp = w_f / i_f                       # primary speed the flywheel imposes via C2
+        ws_wheel = m.wheel_speed_rad_s * fd     # secondary speed the wheels need
+        # seed sec. VI: with the CVT at its highest ratio the flywheel is too slow for the
+        # vehicle speed; it is decoupled and the engine drives alone (direct mode) until
+        # the vehicle is slow enough for the flywheel again
+        if not self.boost and d.power_w > 0.0 and m.c3_locked >= 0.5 and m.cvt_ratio >= BOOST_RATIO * rmax:
+            self.boost = True
+            self.boost_entries += 1
+        elif self.boost and (standstill or ws_wheel < BOOST_EXIT * rmax * w_grp):
+            self.boost = False
+        engine_on = (self.charging or self.boost) and not (standstill and not p.charge_at_standstill)
         c1_locked = m.c1_locked >= 0.5
+        if self.boost and c1_locked:
+            w_pd, ratio, t_e = self._direct_point(d, ws_wheel, w_p)
+            self.w_pd = w_pd
+            self.following = False
+            brake = -d.torque_nm if d.torque_nm < 0.0 else 0.0
+            return Setpoints(ratio, t_e, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, brake, float(Mode.DIRECT), w_pd)
         # the decoupled engine synchronises to the primary (never below its idle speed)
         w_sync = w_grp if w_grp > p.engine_idle_speed_rad_s else p.engine_idle_speed_rad_s
         synced = abs(m.engine_speed_rad_s - w_sync) < SYNC_TOL_RAD_S
         c1 = 1 if engine_on and (c1_locked or synced) else 0
         c2 = 0 if (standstill and p.decouple_flywheel_at_standstill and not self.charging) else 1
-        ws_wheel = m.wheel_speed_rad_s * fd     # secondary speed the wheels need
         can_lock = ws_wheel >= rmin * w_grp
         brake = 0.0
         c3_torque = 0.0
@@ -120,23 +142,53 @@ class SteeringManagement:
             lo_w, hi_w = ws_wheel / rmax, ws_wheel / rmin
             w_pd = lo_w if w_pd < lo_w else (hi_w if w_pd > hi_w else w_pd)
             ratio = ws_wheel / w_pd if w_pd > 1.0 else rmax
-            if d.power_w <= 0.0 and w_free > hi_w:
-                # CVT at its lowest ratio: the wheels would drag the flywheel down, so C3
-                # opens and the friction brake takes the braking
+            if d.power_w > 0.0 or w_grp < w_cap - FULL_HYST_RAD_S:
+                self.full = False
+            elif w_free > w_cap and w_p >= w_cap - FULL_TOL_RAD_S:
+                self.full = True                 # latched for the rest of this braking
+            if d.power_w <= 0.0 and (w_free > hi_w or self.full):
+                # CVT at its lowest ratio (the wheels would drag the flywheel down) or the
+                # flywheel full: C3 opens, the friction brake takes the braking, and the
+                # ratio keeps the secondary synchronised for a slip-free re-engagement
                 c3 = 0
                 brake = -d.torque_nm if d.torque_nm < 0.0 else 0.0
+                ratio = ws_wheel / w_grp if w_grp > 1.0 else rmax
             elif d.power_w < 0.0:
                 if w_free > w_cap:
                     dw_free = w_free - w_p
                     frac = (w_cap - w_p) / dw_free if w_cap > w_p else 0.0
                     brake = (1.0 - frac) * -d.torque_nm
             ratio = rmin if ratio < rmin else (rmax if ratio > rmax else ratio)
+            if c3 and m.c3_locked < 0.5:
+                c3_torque = p.clutch_engage_torque_nm   # re-engage gently at the synchronous ratio
         self.following = c3 == 1 and not standstill and (m.c3_locked >= 0.5 or can_lock)
         self.w_pd = w_pd
         speed_target = w_sync if (engine_on and not c1_locked) else 0.0
         mode = Mode.from_clutches(c1, c2, c3)
         return Setpoints(ratio, t_e, speed_target, 1.0 if engine_on else 0.0, float(c1), float(c2),
                          float(c3), c3_torque, brake if brake > 0.0 else 0.0, float(mode), w_pd)
+
+    def _direct_point(self, d: WheelDemand, ws_wheel: float, w_p: float) -> tuple[float, float, float]:
+        """Direct-mode operating point: eq. (10) with J_f = 0, ``Gamma(w) w = P_wd``.
+
+        Returns (w_p,d, i_CVT,d, engine torque); the speed is kept within what the ratio
+        range allows and above ``direct_min_engine_speed_rad_s``; no drive power -> overrun.
+        """
+        p = self.p
+        rmin, rmax = p.cvt_ratio_min, p.cvt_ratio_max
+        lo = max(p.direct_min_engine_speed_rad_s, ws_wheel / rmax)
+        if d.power_w > 0.0:
+            w_pd = self.engine.optimal_speed_for_power(d.power_w)
+            w_pd = lo if w_pd < lo else w_pd
+            t_e = d.power_w / (w_p if w_p > 1.0 else 1.0)
+        else:
+            w_pd = lo
+            t_e = OVERRUN_TORQUE_NM              # overrun: fuel cut-off where allowed
+        w_lock = ws_wheel / rmin
+        w_pd = w_lock if w_pd > w_lock else w_pd
+        ratio = ws_wheel / w_pd if w_pd > 1.0 else rmax
+        ratio = rmin if ratio < rmin else (rmax if ratio > rmax else ratio)
+        return w_pd, ratio, t_e
 
     def _direct(self, d: WheelDemand, m: Measurement) -> Setpoints:
         p = self.p
@@ -171,16 +223,7 @@ class SteeringManagement:
             speed_target = p.engine_idle_speed_rad_s
         else:
             c3 = 1
-            lo = max(p.direct_min_engine_speed_rad_s, ws_wheel / rmax)
-            if d.power_w > 0.0:
-                w_pd = self.engine.optimal_speed_for_power(d.power_w)
-                w_pd = lo if w_pd < lo else w_pd
-                t_e = d.power_w / (w_p if w_p > 1.0 else 1.0)
-            else:
-                w_pd = lo
-            w_pd = w_lock if w_pd > w_lock else w_pd
-            ratio = ws_wheel / w_pd if w_pd > 1.0 else rmax
-            ratio = rmin if ratio < rmin else (rmax if ratio > rmax else ratio)
+            w_pd, ratio, t_e = self._direct_point(d, ws_wheel, w_p)
         self.w_pd = w_pd
         mode = Mode.from_clutches(c1, 0, c3)
         return Setpoints(ratio, t_e, speed_target, 1.0, float(c1), 0.0, float(c3), c3_torque,

@@ -1,0 +1,251 @@
+"""Model-core tests: each component against its equation, the books, the reproduction (no ROS)."""
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from numpy.testing import assert_allclose
+from scipy.integrate import solve_ivp
+
+from flywheel_hybrid.model.controllers import ComponentControllers
+from flywheel_hybrid.model.cycles import SHIPPED, load_cycle
+from flywheel_hybrid.model.engine import EngineMap
+from flywheel_hybrid.model.modes import Mode
+from flywheel_hybrid.model.pedal import PedalMap
+from flywheel_hybrid.model.plant import Driveline, wheel_acceleration_eq2
+from flywheel_hybrid.model.signals import ActuatorCommand, Pedals, SignalError, Setpoints
+from flywheel_hybrid.model.sim import run
+from flywheel_hybrid.model.strategy import SteeringManagement
+from flywheel_hybrid.params import load_params
+
+P = load_params()
+LOSSLESS = dict(cvt_lossless=True, cvt_pump_torque_nm=0.0, clutch_drag_torque_nm=0.0,
+                flywheel_loss_at_min_w=0.0, flywheel_loss_at_max_w=0.0, cvt_primary_inertia_kg_m2=0.0)
+
+
+def locked_plant(p, w_w=20.0, ratio=1.0):
+    """A hybrid plant in hybrid mode (C1 = C2 = C3 = 1, engine on) at wheel speed w_w."""
+    d = Driveline(p)
+    d.engine_on = True
+    d.l1 = d.l2 = d.l3 = True
+    d.i = ratio
+    d.w_w = w_w
+    d.w_p = w_w * d.fd / ratio
+    d.w_e = d.w_p
+    d.w_f = d.i_f * d.w_p
+    d.e_stored0 = d.stored_energy()
+    return d
+
+
+def full(p):
+    c = p.clutch_max_torque_nm
+    return dict(c1_torque_nm=c, c2_torque_nm=c, c3_torque_nm=c)
+
+
+@pytest.mark.parametrize("ratio,ratio_cmd,t_e", [(1.0, 1.0, 60.0), (0.8, 1.5, 80.0), (2.0, 1.2, 20.0)])
+def test_plant_locked_dynamics_match_eq2(ratio, ratio_cmd, t_e):
+    p = P.replace(**LOSSLESS)
+    d = locked_plant(p, ratio=ratio)
+    dt = p.control_period_s
+    w0, i0 = d.w_w, d.i
+    cmd = ActuatorCommand(engine_on=1.0, engine_torque_nm=t_e, cvt_ratio=ratio_cmd, brake_torque_nm=0.0, **full(p))
+    d.step(cmd, dt)
+    a_plant = (d.w_w - w0) / dt
+    di = (d.i - i0) / dt
+    t_w = d.c_aero * w0 ** 2 + d.t_roll                                   # eq. (3)
+    a_eq2 = wheel_acceleration_eq2(i0, di, w0, t_e, t_w, p.engine_inertia_kg_m2, p.flywheel_inertia_kg_m2,
+                                   d.i_f, d.j_w, 1.0 / p.final_drive_ratio)
+    assert_allclose(a_plant, a_eq2, rtol=1e-9)
+
+
+@pytest.mark.parametrize("i,di,t_e", [(0.5, 0.3, 100.0), (1.7, -0.8, 30.0), (2.4, 0.0, 0.0)])
+def test_eq2_is_the_power_balance(i, di, t_e):
+    j_e, j_f, i_f, j_w, i_frg, w_w = 0.12, 1.12, 2.4, 100.0, 1 / 5.5, 15.0
+    t_w = 60.0
+    a = wheel_acceleration_eq2(i, di, w_w, t_e, t_w, j_e, j_f, i_f, j_w, i_frg)
+    w_p = w_w / (i_frg * i)
+    dw_p = a / (i_frg * i) - w_w * di / (i_frg * i * i)
+    j_p = j_e + i_f ** 2 * j_f
+    residual = t_e * w_p - j_p * w_p * dw_p - (j_w * a + t_w) * w_w
+    assert abs(residual) < 1e-9 * max(1.0, abs(t_e * w_p))
+
+
+def test_road_load_eq3():
+    d = Driveline(P)
+    r = P.wheel_radius_m
+    assert_allclose(d.c_aero, 0.5 * P.air_density_kg_m3 * P.drag_area_m2 * r ** 3)
+    assert_allclose(d.t_roll, P.vehicle_mass_kg * 9.81 * P.rolling_resistance_coeff * r)
+    assert_allclose(d.j_w, P.vehicle_mass_kg * r ** 2 + P.wheel_inertia_kg_m2)
+
+
+@pytest.mark.parametrize("w_f,loss_w", [(400.0, 130.0), (650.0, 210.0), (525.0, 170.0)])
+def test_flywheel_loss_linear_seed_values(w_f, loss_w):
+    p = P.replace(clutch_drag_torque_nm=0.0)
+    d = Driveline(p)
+    d.w_f = w_f
+    d.e_stored0 = d.stored_energy()
+    dt = 0.001
+    d.step(ActuatorCommand(0.0, 0.0, p.cvt_ratio_min, 0.0, 0.0, 0.0, 0.0), dt)
+    # free flywheel: eq. (5) P_f = -J_f w_f dw_f/dt equals the loss
+    p_f = -p.flywheel_inertia_kg_m2 * w_f * (d.w_f - w_f) / dt
+    assert_allclose(p_f, loss_w, rtol=2e-3)
+    assert_allclose(d.book["flywheel_loss"], loss_w * dt, rtol=2e-3)
+    assert_allclose(d.stored_energy(), 0.5 * p.flywheel_inertia_kg_m2 * d.w_f ** 2)   # eq. (4)
+
+
+def test_open_clutch_drag_torque():
+    p = P.replace(flywheel_loss_at_min_w=0.0, flywheel_loss_at_max_w=0.0, cvt_pump_torque_nm=0.0)
+    d = Driveline(p)
+    d.w_f = 500.0
+    d.e_stored0 = d.stored_energy()
+    dt = 0.001
+    d.step(ActuatorCommand(0.0, 0.0, p.cvt_ratio_min, 0.0, 0.0, 0.0, 0.0), dt)
+    torque = -p.flywheel_inertia_kg_m2 * (d.w_f - 500.0) / dt
+    assert_allclose(torque, p.clutch_drag_torque_nm, rtol=1e-6)        # seed IV: 0.5 Nm
+
+
+def test_c2_engagement_loss_is_eq12():
+    """Engaging the flywheel onto the still primary dissipates half the flywheel's energy drop."""
+    p = P.replace(**dict(LOSSLESS, cvt_primary_inertia_kg_m2=0.02))
+    d = Driveline(p)
+    d.w_f = 600.0
+    d.e_stored0 = d.stored_energy()
+    cap = p.clutch_engage_torque_nm
+    e_f0 = 0.5 * p.flywheel_inertia_kg_m2 * d.w_f ** 2
+    for _ in range(400):
+        d.step(ActuatorCommand(0.0, 0.0, p.cvt_ratio_min, 0.0, cap, 0.0, 0.0), 0.001)
+        if d.l2:
+            break
+    assert d.l2
+    e_f1 = 0.5 * p.flywheel_inertia_kg_m2 * d.w_f ** 2
+    eq12 = 0.5 * (e_f0 - e_f1)
+    assert_allclose(d.book["c2_engagement"], eq12, rtol=0.02)
+
+
+def test_cvt_ratio_limits_and_rate():
+    p = P
+    d = locked_plant(p.replace(**LOSSLESS), w_w=30.0, ratio=1.0)
+    dt = p.control_period_s
+    for _ in range(10):
+        d.step(ActuatorCommand(1.0, 20.0, 10.0, brake_torque_nm=0.0, **full(p)), dt)
+    assert d.i <= 1.0 + 10 * dt * p.cvt_ratio_rate_max_per_s + 1e-12
+    for _ in range(500):
+        d.step(ActuatorCommand(1.0, 20.0, 10.0, brake_torque_nm=0.0, **full(p)), dt)
+    assert d.i == pytest.approx(p.cvt_ratio_max)
+    c = ComponentControllers(p)
+    sp = Setpoints(9.0, 0.0, 0.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 2.0, 0.0)
+    m = Driveline(p).measure()
+    cmd = c.step(sp, m, dt)
+    assert cmd.cvt_ratio == pytest.approx(p.cvt_ratio_min + p.cvt_ratio_rate_max_per_s * dt)
+
+
+def test_pump_torque_on_primary():
+    p = P.replace(**dict(LOSSLESS, cvt_pump_torque_nm=2.0))
+    d = locked_plant(p, w_w=20.0)
+    w_p = d.w_p
+    dt = 0.001
+    d.step(ActuatorCommand(1.0, 50.0, d.i, brake_torque_nm=0.0, **full(p)), dt)
+    assert_allclose(d.book["cvt_pump"], 2.0 * 0.5 * (w_p + d.w_p) * dt, rtol=1e-9)
+
+
+def test_gamma_is_the_fuel_optimum():
+    e = EngineMap(P)
+    speeds = np.linspace(e.speed_min_rad_s, e.speed_max_rad_s, 300)
+    for pw in (8e3, 15e3, 25e3, 40e3):
+        w_opt = e.optimal_speed_for_power(pw)
+        f_opt = e.fuel_g_s(w_opt, pw / w_opt)
+        others = [e.fuel_g_s(w, pw / w) for w in speeds if pw / w <= e.full_load(w)]
+        assert f_opt <= min(others) * 1.02      # Gamma is a smoothed fit of the raw optima
+        assert_allclose(e.gamma(w_opt), pw / w_opt, rtol=0.03)
+    lo, hi = e.line.best_range_rad_s
+    k = int(np.argmin(e.line.bsfc_g_kwh))
+    assert lo <= e.line.speed_rad_s[k] <= hi
+    d = Driveline(P)
+    assert_allclose(d.i_f, P.flywheel_min_speed_rad_s / lo)     # seed III: w_f^min at the range start
+
+
+@pytest.mark.parametrize("p_wd,coupled", [(8000.0, False), (-6000.0, False), (5000.0, True), (30000.0, True)])
+def test_eq10_online_step_matches_solve_ivp(p_wd, coupled):
+    s = SteeringManagement(P)
+    j = s.j_fp + P.cvt_primary_inertia_kg_m2 + (P.engine_inertia_kg_m2 if coupled else 0.0)
+    w0, dt, n = 230.0, P.control_period_s, 300
+    w = w0
+    for _ in range(n):
+        w = s.eq10_step(w, p_wd, coupled, dt)
+    sol = solve_ivp(lambda t, y: [s.eq10_rhs(y[0], p_wd, coupled, j)], (0.0, n * dt), [w0],
+                    rtol=1e-10, atol=1e-10)
+    assert_allclose(w, sol.y[0, -1], rtol=1e-5)
+
+
+def test_mode_table_is_the_seed_table():
+    table = {Mode.IDLE_1: (0, 0, 0), Mode.IDLE_2: (0, 0, 1), Mode.IDLE_3: (0, 1, 0), Mode.IDLE_4: (1, 0, 0),
+             Mode.FLYWHEEL: (0, 1, 1), Mode.CHARGING: (1, 1, 0), Mode.DIRECT: (1, 0, 1), Mode.HYBRID: (1, 1, 1)}
+    assert len(Mode) == 8
+    for mode, row in table.items():
+        assert mode.clutches == row
+        assert Mode.from_clutches(*row) is mode
+
+
+def test_pedal_map_and_inverse():
+    m = PedalMap(P)
+    d = m.step(Pedals(1.0, 0.0), 0.0)
+    assert d.power_w == 0.0 and d.torque_nm == pytest.approx(P.pedal_max_drive_force_n * P.wheel_radius_m)
+    d = m.step(Pedals(1.0, 0.0), 30.0)
+    assert d.power_w == pytest.approx(P.pedal_max_drive_power_w)
+    for f, v in ((1200.0, 5.0), (-3000.0, 10.0)):
+        ped = m.pedals_for_force(f, v)
+        assert m.step(ped, v).power_w == pytest.approx(f * v)
+
+
+@pytest.mark.parametrize("values", [[math.nan, 0.0], [0.5, math.inf], [1.5, 0.0], [0.1]])
+def test_signal_validation_refuses(values):
+    with pytest.raises(SignalError):
+        Pedals.from_values(values)
+
+
+@pytest.mark.parametrize("driveline", ["hybrid", "direct"])
+@pytest.mark.parametrize("cycle", SHIPPED)
+def test_energy_books_close_on_every_cycle(cycle, driveline):
+    r = run(P.replace(driveline=driveline), cycle, history=False)
+    assert r["energy_residual_fraction"] < 0.005
+    b = r["energy_kj"]
+    # every loss is dissipation (>= 0), up to the discretisation of the step a clutch locks in
+    assert all(v >= -1e-5 * b["fuel"] for k, v in b.items() if k not in ("stored_change", "residual"))
+
+
+@pytest.mark.parametrize("driveline", ["hybrid", "direct"])
+def test_halving_the_time_step(driveline):
+    a = run(P.replace(driveline=driveline), "ece15", history=False)
+    b = run(P.replace(driveline=driveline, control_period_s=0.005), "ece15", history=False)
+    assert abs(b["fuel_g"] - a["fuel_g"]) / a["fuel_g"] < 0.005
+
+
+def test_reproduction_protocol():
+    """Calibrated direct within 3 % of 6.7 l/100 km; hybrid predicted with no tuning."""
+    d = run(P.replace(driveline="direct"), "ece15", history=False)
+    h = run(P.replace(driveline="hybrid"), "ece15", history=False)
+    assert abs(d["fuel_l_per_100km"] - 6.7) / 6.7 < 0.03
+    assert 4.5 <= h["fuel_l_per_100km_charge_corrected"] <= 5.5
+    assert h["engine_starts"] == 2
+    assert h["flywheel_speed_min_rad_s"] == pytest.approx(P.flywheel_min_speed_rad_s, abs=10.0)
+    assert h["flywheel_speed_max_rad_s"] == pytest.approx(P.flywheel_max_speed_rad_s, abs=2.0)
+    assert d["trace_miss_s"] == 0.0 and h["trace_miss_s"] == 0.0
+
+
+def test_core_imports_no_ros():
+    code = ("import sys, flywheel_hybrid.model.sim, flywheel_hybrid.params, flywheel_hybrid.contract, "
+            "flywheel_hybrid.report, flywheel_hybrid.calibration, flywheel_hybrid.recording, "
+            "flywheel_hybrid.msg_defs_text, flywheel_hybrid.bench; "
+            "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'std_msgs', 'rosgraph_msgs', "
+            "'builtin_interfaces', 'rcl_interfaces')]; print(bad); sys.exit(1 if bad else 0)")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+
+
+def test_cycles_shipped_and_distances():
+    c = load_cycle("ece15")
+    assert c.duration_s == 195.0
+    assert_allclose(c.distance_m, 1014.6, atol=0.5)
+    assert_allclose(load_cycle("nedc").distance_m, 11013.0, rtol=2e-3)
+    assert c.speed(13.0) == pytest.approx(15 / 3.6 * 0.5, rel=1e-3)
