@@ -23,6 +23,7 @@ import time
 from flywheel_hybrid import report
 from flywheel_hybrid.model.cycles import load_cycle
 from flywheel_hybrid.params import default_config_files
+from flywheel_hybrid.recording import recording_stem
 
 NODES = ("driver", "pedal_translation", "steering_management", "component_controllers", "recorder",
          "plant_simulator")
@@ -154,7 +155,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
         rclpy.shutdown(context=ctx)
     time.sleep(0.2)
     shm_left = sorted(shm_segments() - shm_before)
-    rec_file = os.path.join(os.path.abspath(record_dir), f"{driveline}_{cycle_name if os.sep not in cycle_name else 'cycle'}.summary.json")
+    rec_file = os.path.join(os.path.abspath(record_dir), recording_stem(driveline, cycle_name) + ".summary.json")
     recording = None
     if os.path.isfile(rec_file):
         with open(rec_file, encoding="utf-8") as f:

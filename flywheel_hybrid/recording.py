@@ -542,3 +542,10 @@ def decode_float64_multiarray_cdr(data: bytes) -> List[float]:
     if off + 8 * n > len(data):
         raise ValueError("CDR buffer truncated")
     return list(struct.unpack_from(e + f"{n}d", data, off))
+
+
+def recording_stem(driveline: str, cycle: str, namespace: str = "") -> str:
+    """File stem of a run's recording: ``[<ns>_]<driveline>_<cycle name or CSV stem>``."""
+    name = os.path.splitext(os.path.basename(cycle))[0]
+    ns = namespace.strip("/").replace("/", "_")
+    return f"{ns}_{driveline}_{name}" if ns else f"{driveline}_{name}"

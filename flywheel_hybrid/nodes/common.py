@@ -4,11 +4,11 @@ Nodes stay thin: a node declares the parameter schema (``flywheel_hybrid.params`
 descriptors (unit, range, source; read-only), builds the ROS-free core object from the
 validated set, wires the contract topics, converts arrays <-> signals, and steps the core.
 
-Spinning: the graph is event driven (each node answers its inputs of a tick).  rclpy's
-executor costs about 1 ms per callback here, which caps a 5-hop lockstep chain near
-350 ticks/s on 2 cores, so :class:`Spinner` waits on a wait set and takes messages
-directly (the pattern of ``rclpy.wait_for_message``), about 3x faster; if the rclpy build
-lacks that interface it falls back to ``SingleThreadedExecutor.spin_once``.
+Spinning: the graph is event driven (each node answers its inputs of a tick).  The
+``SingleThreadedExecutor`` caps a 5-hop lockstep chain of Python processes near
+350 ticks/s on 2 cores; ``rclpy.experimental.EventsExecutor`` (or, where that is missing, a
+wait set that takes messages directly, the pattern of ``rclpy.wait_for_message``) reaches
+about 1000, so :class:`Spinner` uses those, and the plain executor only as a last resort.
 """
 from __future__ import annotations
 
@@ -29,7 +29,13 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from flywheel_hybrid import contract
 from flywheel_hybrid.params import SCHEMA, ParameterError, Params, load_params
 
-try:   # the wait-set interface rclpy itself uses in wait_for_message
+try:   # rclpy's events executor: about 3x the callback rate of SingleThreadedExecutor here;
+    # only ever driven through spin_once(timeout) (spin() without a timeout busy-loops in
+    # rclpy 9.1)
+    from rclpy.experimental import EventsExecutor as _EventsExecutor
+except ImportError:  # pragma: no cover - depends on the rclpy build
+    _EventsExecutor = None
+try:   # else the wait-set interface rclpy itself uses in wait_for_message
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     _HAVE_WAITSET = hasattr(_rclpy, "WaitSet")
 except ImportError:  # pragma: no cover - depends on the rclpy build
@@ -168,13 +174,21 @@ class Spinner:
     def __init__(self, node: Node):
         self.node = node
         self.subs = list(node.subscriptions)
-        if _HAVE_WAITSET:
+        self.executor = None
+        if _EventsExecutor is not None:
+            self.executor = _EventsExecutor(context=node.context)
+            self.executor.add_node(node)
+        elif _HAVE_WAITSET:
             self.ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, node.context.handle)
-            self.executor = None
         else:
             from rclpy.executors import SingleThreadedExecutor
             self.executor = SingleThreadedExecutor(context=node.context)
             self.executor.add_node(node)
+
+    def close(self) -> None:
+        """Shut the executor down (before the node is destroyed)."""
+        if self.executor is not None:
+            self.executor.shutdown()
 
     def once(self, timeout_s: float) -> None:
         """Wait up to ``timeout_s`` for input and run the callbacks of what arrived."""
@@ -217,6 +231,7 @@ def run_node(factory, args=None, loop=None) -> int:
         signal.signal(signal.SIGINT, _stop)
         signal.signal(signal.SIGTERM, _stop)
         spinner = Spinner(node)
+        node.spinner = spinner
         node.status("ready")
         if loop is not None:
             code = loop(node, spinner) or 0
@@ -234,6 +249,8 @@ def run_node(factory, args=None, loop=None) -> int:
                 node.on_shutdown()
                 node.status("stopped")
             finally:
+                if getattr(node, "spinner", None) is not None:
+                    node.spinner.close()
                 node.destroy_node()
         rclpy.try_shutdown()
     return code

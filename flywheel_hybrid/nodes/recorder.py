@@ -24,7 +24,7 @@ from std_msgs.msg import Float64MultiArray, String
 from flywheel_hybrid import contract
 from flywheel_hybrid.model.signals import Measurement
 from flywheel_hybrid.nodes.common import GraphNode, control_qos, run_node, status_qos
-from flywheel_hybrid.recording import McapRecorder, decode_float64_multiarray_cdr
+from flywheel_hybrid.recording import McapRecorder, decode_float64_multiarray_cdr, recording_stem
 
 CSV_FIELDS = ("tick",) + tuple(Measurement.labels())
 
@@ -33,10 +33,8 @@ class RecorderNode(GraphNode):
     def __init__(self):
         super().__init__("recorder")
         os.makedirs(self.p.record_dir, exist_ok=True)
-        stem = f"{self.p.driveline}_{self.p.cycle if os.sep not in self.p.cycle else 'cycle'}"
-        ns = self.get_namespace().strip("/").replace("/", "_")
-        stem = f"{ns}_{stem}" if ns else stem
-        self.base = os.path.join(self.p.record_dir, stem)
+        self.base = os.path.join(self.p.record_dir,
+                                 recording_stem(self.p.driveline, self.p.cycle, self.get_namespace()))
         self.mcap = McapRecorder(self.base + ".mcap")
         self.csv_file = open(self.base + ".csv", "w", newline="", encoding="utf-8")
         self.csv = csv.writer(self.csv_file)
