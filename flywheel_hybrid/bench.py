@@ -50,8 +50,9 @@ def bench_graph(realtime_cycle: str, record_dir: str) -> dict:
     for n, dl in enumerate(("hybrid", "direct")):
         g = run_graph(dl, "ece15", False, files, {}, record_dir, base + n, 900.0)
         pl = g["plant"] or {}
-        out[f"lockstep_ece15_{dl}"] = {"outcome": g["outcome"], "ticks": pl.get("ticks"), "wall_s": pl.get("wall_s"),
-                                       "realtime_factor": (pl.get("sim_s", 0) / pl["wall_s"]) if pl.get("wall_s") else None,
+        wall = pl.get("wall_s")
+        out[f"lockstep_ece15_{dl}"] = {"outcome": g["outcome"], "ticks": pl.get("ticks"), "wall_s": wall,
+                                       "realtime_factor": (pl.get("sim_s", 0) / wall) if wall else None,
                                        "fuel_g": (pl.get("results") or {}).get("fuel_g"),
                                        "recorder_missing": (g.get("recording") or {}).get("missing_total")}
     g = run_graph("hybrid", realtime_cycle, True, files, {}, record_dir, base + 2, 900.0)

@@ -24,8 +24,9 @@ from flywheel_hybrid.model.signals import (ActuatorCommand, Measurement, Pedals,
 MSG_TYPE = "std_msgs/msg/Float64MultiArray"
 STATUS_TYPE = "std_msgs/msg/String"
 CLOCK_TYPE = "rosgraph_msgs/msg/Clock"
-QOS_DEPTH = 1000          # RELIABLE, TRANSIENT_LOCAL, KEEP_LAST: a slow recorder or a late
-                          # joiner of the first tick loses nothing
+# RELIABLE, TRANSIENT_LOCAL, KEEP_LAST(QOS_DEPTH): a slow recorder or a late joiner of the
+# first tick loses nothing
+QOS_DEPTH = 1000
 RATE_HZ = 100.0           # default; the rate is 1 / control_period_s
 
 

@@ -16,9 +16,9 @@ def test_msg_defs_match_the_code():
     files = render_all()
     for name, text in files.items():
         path = os.path.join(ROOT, "msg_defs", name)
-        assert os.path.isfile(path), f"msg_defs/{name} missing: run scripts/gen_msg_defs.py"
+        assert os.path.isfile(path), f"msg_defs/{name} missing: run scripts/gen_docs.py"
         with open(path, encoding="utf-8") as f:
-            assert f.read() == text, f"msg_defs/{name} drifted from the code: run scripts/gen_msg_defs.py"
+            assert f.read() == text, f"msg_defs/{name} drifted from the code: run scripts/gen_docs.py"
     assert set(os.listdir(os.path.join(ROOT, "msg_defs"))) == set(files)
 
 
@@ -65,3 +65,10 @@ def test_package_xml_is_ament_python():
     assert "<build_type>ament_python</build_type>" in text
     assert "<name>flywheel_hybrid</name>" in text
     assert os.path.isfile(os.path.join(ROOT, "resource", "flywheel_hybrid"))
+
+
+def test_parameter_doc_matches_schema_and_config():
+    from flywheel_hybrid.params import schema_markdown
+    path = os.path.join(ROOT, "docs", "PARAMETERS.md")
+    with open(path, encoding="utf-8") as f:
+        assert f.read() == schema_markdown(), "docs/PARAMETERS.md drifted: run scripts/gen_docs.py"

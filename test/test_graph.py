@@ -9,7 +9,6 @@ import os
 import signal
 import subprocess
 import sys
-import threading
 import time
 
 import pytest
@@ -230,8 +229,8 @@ def test_realtime_node_death_controllers_go_safe(short_cycle, tmp_path):
                        capture_output=True, timeout=60)
     assert safe["since_tick"] >= killed_at - 20
     from mcap_ros2.reader import read_ros2_messages
-    cmds = [list(m.ros_msg.data) for m in read_ros2_messages(str(rec / "hybrid_short.mcap"),
-                                                               topics=["/actuator_command"])]
+    mcap = str(rec / "hybrid_short.mcap")
+    cmds = [list(m.ros_msg.data) for m in read_ros2_messages(mcap, topics=["/actuator_command"])]
     after = [c for c in cmds if c[0] > safe["since_tick"] + 20]
     assert after, "no commands after the steering died"
     # safe state: engine off, no torque, all clutches open, no brake

@@ -123,6 +123,7 @@ class EngineMap:
         lo, hi = float(grid[inside[0]]), float(grid[inside[-1]])
         return OptimalLine(power, grid, gamma, bsfc, (lo, hi), bmin)
 
+
 def _bilinear(x, y, z, xq, yq):
     """Vectorised bilinear look-up on an even grid, edges held (same rule as Table2D)."""
     u = np.clip((xq - x[0]) / (x[1] - x[0]), 0.0, len(x) - 1.0)

@@ -1,0 +1,60 @@
+# flywheel_hybrid: every target sets up what it needs on a fresh machine.
+# DDS discovery stays on loopback in everything started from here.
+export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
+VENV   ?= .venv
+PY     := $(VENV)/bin/python
+export AMENT_PREFIX_PATH := $(abspath $(VENV))
+export PATH := $(abspath $(VENV))/bin:$(PATH)
+OUT    ?= out
+
+.PHONY: all main test colcon-test lint bench figures ablation clean
+
+all: main
+
+$(VENV)/.installed: requirements.txt setup.py package.xml
+	python3 -m venv $(VENV)
+	$(PY) -m pip install -q -U pip
+	$(PY) -m pip install -q -r requirements.txt
+	$(PY) -m pip install -q -e .
+	touch $@
+
+venv: $(VENV)/.installed
+
+## main job: the distributed ECE-15 run of both drivelines, side by side with the batch model
+main: $(VENV)/.installed
+	mkdir -p $(OUT)
+	$(VENV)/bin/flywheel-hybrid launch --cycle ece15 --driveline both --compare-batch \
+	    --record $(OUT)/recordings --json $(OUT)/ece15_distributed.json
+	$(VENV)/bin/flywheel-hybrid simulate --cycle ece15 --driveline both \
+	    --json $(OUT)/ece15_batch.json --plot $(OUT)/ece15_fig6.png
+
+## tests: model, contract, inputs, recording, launch tests of the real graph, colcon layout, lint
+test: $(VENV)/.installed
+	$(PY) -m pytest -q -p no:cacheprovider test
+
+## colcon, as a ROS workspace would build and test the package
+colcon-test: $(VENV)/.installed
+	cd $(OUT) 2>/dev/null || mkdir -p $(OUT)
+	colcon --log-base $(OUT)/colcon/log build --base-paths . --build-base $(OUT)/colcon/build \
+	    --install-base $(OUT)/colcon/install
+	colcon --log-base $(OUT)/colcon/log test --base-paths . --build-base $(OUT)/colcon/build \
+	    --install-base $(OUT)/colcon/install --return-code-on-test-failure \
+	    --pytest-args -q -p no:cacheprovider --event-handlers console_direct+
+	colcon --log-base $(OUT)/colcon/log test-result --test-result-base $(OUT)/colcon/build --verbose
+
+lint: $(VENV)/.installed
+	$(VENV)/bin/flake8 --max-line-length 120 flywheel_hybrid test scripts launch
+
+bench: $(VENV)/.installed
+	$(PY) -m flywheel_hybrid.bench batch --json $(OUT)/bench_batch.json
+	$(PY) -m flywheel_hybrid.bench graph --json $(OUT)/bench_graph.json
+
+figures: $(VENV)/.installed
+	$(VENV)/bin/flywheel-hybrid simulate --cycle ece15 --driveline both --plot docs/ece15_fig6.png \
+	    --json $(OUT)/ece15_batch.json
+
+ablation: $(VENV)/.installed
+	$(VENV)/bin/flywheel-hybrid ablation --cycle ece15 --markdown $(OUT)/ablation_ece15.md
+
+clean:
+	rm -rf $(OUT) build install log
