@@ -28,34 +28,48 @@ class ComponentControllers:
     def __init__(self, p):
         self.p = p
         self.ratio_cmd = p.cvt_ratio_min
+        # parameters used every tick, cached once (Params attribute access is comparatively
+        # slow); products are formed exactly as the step used to form them
+        self._gain = p.engine_speed_gain_nm_per_rad_s
+        self._sync_up = p.engine_inertia_kg_m2 * p.engine_sync_rate_rad_s2
+        self._rmin = p.cvt_ratio_min
+        self._rmax = p.cvt_ratio_max
+        self._rate = p.cvt_ratio_rate_max_per_s
+        self._full = p.clutch_max_torque_nm
+        self._engage = p.clutch_engage_torque_nm
 
     def step(self, sp: Setpoints, m: Measurement, dt_s: float) -> ActuatorCommand:
         """Actuator command for this tick."""
-        p = self.p
         # engine
         t = sp.engine_torque_nm
-        if sp.engine_on >= 0.5 and sp.engine_speed_target_rad_s > 0.0:
-            fb = p.engine_speed_gain_nm_per_rad_s * (sp.engine_speed_target_rad_s - m.engine_speed_rad_s)
-            up = p.engine_inertia_kg_m2 * p.engine_sync_rate_rad_s2
-            t += up if fb > up else (-up if fb < -up else fb)
-        if sp.engine_on < 0.5:
+        on = sp.engine_on >= 0.5
+        if on:
+            target = sp.engine_speed_target_rad_s
+            if target > 0.0:
+                fb = self._gain * (target - m.engine_speed_rad_s)
+                up = self._sync_up
+                t += up if fb > up else (-up if fb < -up else fb)
+        elif sp.engine_on < 0.5:
             t = 0.0
         # CVT: clip and rate-limit the ratio command
         r = sp.cvt_ratio
-        r = p.cvt_ratio_min if r < p.cvt_ratio_min else (p.cvt_ratio_max if r > p.cvt_ratio_max else r)
-        step = p.cvt_ratio_rate_max_per_s * dt_s
+        rmin, rmax = self._rmin, self._rmax
+        r = rmin if r < rmin else (rmax if r > rmax else r)
+        step = self._rate * dt_s
         last = self.ratio_cmd
-        r = last + step if r > last + step else (last - step if r < last - step else r)
+        hi, lo = last + step, last - step
+        r = hi if r > hi else (lo if r < lo else r)
         self.ratio_cmd = r
         # clutches
-        full = p.clutch_max_torque_nm
-        eng = p.clutch_engage_torque_nm
+        full = self._full
+        eng = self._engage
         c1 = (full if m.c1_locked >= 0.5 else eng) if sp.c1 >= 0.5 else 0.0
         c2 = (full if m.c2_locked >= 0.5 else eng) if sp.c2 >= 0.5 else 0.0
         if sp.c3 >= 0.5:
-            c3 = sp.c3_torque_nm if (sp.c3_torque_nm > 0.0 and m.c3_locked < 0.5) else full
+            c3 = sp.c3_torque_nm
+            c3 = c3 if (c3 > 0.0 and m.c3_locked < 0.5) else full
             c3 = full if c3 > full else c3
         else:
             c3 = 0.0
-        brake = sp.brake_torque_nm if sp.brake_torque_nm > 0.0 else 0.0
-        return ActuatorCommand(1.0 if sp.engine_on >= 0.5 else 0.0, t, r, c1, c2, c3, brake)
+        brake = sp.brake_torque_nm
+        return ActuatorCommand(1.0 if on else 0.0, t, r, c1, c2, c3, brake if brake > 0.0 else 0.0)

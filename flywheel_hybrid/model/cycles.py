@@ -10,6 +10,7 @@ from __future__ import annotations
 import csv
 import math
 import os
+from math import trunc
 from dataclasses import dataclass
 
 CYCLE_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", "cycles")
@@ -51,19 +52,35 @@ class Cycle:
 
     def speed(self, t: float) -> float:
         """Trace speed at time ``t`` [m/s], linear between samples, 0 outside."""
+        if t <= self._t_first:
+            return self.v_mps[0]
+        if t >= self._t_last:
+            return self.v_mps[-1]
+        if self._unit_grid:
+            # t_s is exactly 0, 1, 2, ...: the general lines below reduce to this exactly
+            # (t_s[i] == i, the divisor is 1.0 and t_s[i + 1] > t always holds)
+            i = trunc(t)
+            return self.v_mps[i] + (t - i) * self._dv[i]
         ts = self.t_s
-        if t <= ts[0] or t >= ts[-1]:
-            return self.v_mps[0] if t <= ts[0] else self.v_mps[-1]
         # 1 Hz traces: direct index, fall back to a short search for other spacings
-        i = int(t - ts[0]) if self._uniform_1hz else _search(ts, t)
+        # (t > t_s[0] here, so trunc == int)
+        i = trunc(t - self._t_first) if self._uniform_1hz else _search(ts, t)
         if ts[i + 1] < t:
             i = _search(ts, t)
-        f = (t - ts[i]) / (ts[i + 1] - ts[i])
-        return self.v_mps[i] + f * (self.v_mps[i + 1] - self.v_mps[i])
+        f = (t - ts[i]) / self._dt[i]
+        return self.v_mps[i] + f * self._dv[i]
 
     def __post_init__(self):
-        uniform = len(self.t_s) == int(round(self.t_s[-1] - self.t_s[0])) + 1
+        t, v = self.t_s, self.v_mps
+        uniform = len(t) == int(round(t[-1] - t[0])) + 1
         object.__setattr__(self, "_uniform_1hz", uniform)
+        # cached for speed(), which runs several times per control tick: the end times and
+        # the per-interval differences (the same floats speed() used to compute each call)
+        object.__setattr__(self, "_t_first", t[0])
+        object.__setattr__(self, "_t_last", t[-1])
+        object.__setattr__(self, "_dt", tuple(t[i + 1] - t[i] for i in range(len(t) - 1)))
+        object.__setattr__(self, "_dv", tuple(v[i + 1] - v[i] for i in range(len(v) - 1)))
+        object.__setattr__(self, "_unit_grid", all(x == i for i, x in enumerate(t)))
 
 
 def _search(ts, t):

@@ -27,14 +27,20 @@ class Driver:
         self.m_eff = p.vehicle_mass_kg + p.wheel_inertia_kg_m2 / (r * r)
         self.k = p.driver_speed_gain_1_s
         self.preview = p.driver_preview_s
+        self._h = self.preview if self.preview > 0.0 else 1e-3     # preview horizon used [s]
         self.c_aero = 0.5 * p.air_density_kg_m3 * p.drag_area_m2
         self.f_roll = p.vehicle_mass_kg * G_M_S2 * p.rolling_resistance_coeff
+        self.v_ref = 0.0
 
     def step(self, t_s: float, v_m_s: float) -> Pedals:
-        """Pedals at time ``t_s`` [s] for the measured speed ``v_m_s`` [m/s]."""
+        """Pedals at time ``t_s`` [s] for the measured speed ``v_m_s`` [m/s].
+
+        The trace speed at ``t_s`` is kept in :attr:`v_ref` (the batch runner reuses it for
+        its trace-miss count instead of looking it up again).
+        """
         c = self.cycle
-        v_ref = c.speed(t_s)
-        h = self.preview if self.preview > 0.0 else 1e-3
+        self.v_ref = v_ref = c.speed(t_s)
+        h = self._h
         v_ahead = c.speed(t_s + h)
         if v_ref <= 0.0 and v_ahead <= 0.0:
             return Pedals(0.0, HOLD_BRAKE)

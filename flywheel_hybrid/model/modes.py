@@ -27,7 +27,7 @@ class Mode(enum.IntEnum):
     @classmethod
     def from_clutches(cls, c1: int, c2: int, c3: int) -> "Mode":
         """The mode whose truth-table row is ``(c1, c2, c3)``."""
-        return _INVERSE[(int(bool(c1)), int(bool(c2)), int(bool(c3)))]
+        return _BY_INDEX[(4 if c1 else 0) + (2 if c2 else 0) + (1 if c3 else 0)]
 
 
 _TABLE = {
@@ -41,3 +41,8 @@ _TABLE = {
     Mode.HYBRID: (1, 1, 1),
 }
 _INVERSE = {v: k for k, v in _TABLE.items()}
+# the modes indexed by ``4 C1 + 2 C2 + C3`` (a tuple index is much cheaper than hashing a
+# tuple key; the steering management looks the mode up every tick)
+_BY_INDEX = tuple(_INVERSE[(i >> 2 & 1, i >> 1 & 1, i & 1)] for i in range(8))
+# ... and their contract values (``float(mode)``), for the ``mode`` field of Setpoints
+MODE_VALUE_BY_INDEX = tuple(float(m) for m in _BY_INDEX)

@@ -29,13 +29,20 @@ class PedalMap:
 
     def step(self, pedals: Pedals, v_m_s: float) -> WheelDemand:
         """Desired wheel power [W] and torque [Nm] for these pedals at ``v_m_s`` [m/s]."""
-        force = pedals.drive_pedal * self.drive_force_max(v_m_s) - pedals.brake_pedal * self.f_brake
+        # drive_force_max() inlined (runs every tick)
+        f_drive = self.f_drive
+        f_max = self.p_drive / v_m_s if v_m_s > 1e-3 else f_drive
+        f_max = f_max if f_max < f_drive else f_drive
+        force = pedals.drive_pedal * f_max - pedals.brake_pedal * self.f_brake
         return WheelDemand(force * v_m_s, force * self.r)
 
     def pedals_for_force(self, force_n: float, v_m_s: float) -> Pedals:
         """Pedal positions that ask ``force_n`` [N] at ``v_m_s`` (clipped to 0..1)."""
         if force_n >= 0.0:
-            a = force_n / self.drive_force_max(v_m_s)
+            # drive_force_max() inlined (the driver model calls this every tick)
+            f_drive = self.f_drive
+            f_max = self.p_drive / v_m_s if v_m_s > 1e-3 else f_drive
+            a = force_n / (f_max if f_max < f_drive else f_drive)
             return Pedals(a if a < 1.0 else 1.0, 0.0)
         b = -force_n / self.f_brake
         return Pedals(0.0, b if b < 1.0 else 1.0)

@@ -29,6 +29,7 @@ batch runner and the plant node call exactly these.
 from __future__ import annotations
 
 import math
+from math import trunc
 
 from flywheel_hybrid.model.engine import EngineMap
 from flywheel_hybrid.model.signals import ActuatorCommand, Measurement
@@ -119,6 +120,32 @@ class Driveline:
         self.fl_b = (p.flywheel_loss_at_max_w - p.flywheel_loss_at_min_w) / (wmax - wmin)
         self.fl_a = p.flywheel_loss_at_min_w - self.fl_b * wmin
         self.lhv_j_g = p.fuel_lower_heating_value_j_kg * 1e-3
+        # Per-step constants cached once: step() runs every control tick in pure Python and
+        # Params attribute access is comparatively slow.  Derived values are formed with the
+        # same operations (and operand order) step() used, so results stay bit-identical.
+        self._start_fuel_g = p.engine_start_fuel_g
+        self._idle = p.engine_idle_speed_rad_s
+        self._stall_speed = 0.5 * p.engine_idle_speed_rad_s
+        self._lock_tol = p.clutch_lock_speed_tol_rad_s
+        self._rmin = p.cvt_ratio_min
+        self._rmax = p.cvt_ratio_max
+        self._tau = p.cvt_ratio_time_constant_s
+        self._rate_max = p.cvt_ratio_rate_max_per_s
+        self._fuel_cutoff = p.engine_fuel_cutoff
+        self._cutoff_speed = p.engine_cutoff_min_speed_rad_s
+        self._pump = p.cvt_pump_torque_nm
+        self._drag = p.clutch_drag_torque_nm
+        self._eta_lossless = self.cvt_eta.lossless
+        self._eta_table = self.cvt_eta._t               # looked up inline in step()
+        self._full_load = self.engine.full_load.__call__
+        self._friction_tq = self.engine.friction.__call__
+        # EngineMap.fuel_g_s() is inlined in step(): its map look-up and idle-fuel floor
+        self._fuel_map = self.engine._fuel.__call__
+        self._idle_fuel = self.engine.idle_fuel_g_s
+        # inertia of the primary group for each (C1 locked, C2 locked), indexed [l1][l2]
+        i_f = self.i_f
+        self._j_group = tuple(tuple(self.j_p0 + (self.j_e if a else 0.0) + (self.j_f * i_f * i_f if b else 0.0)
+                                    for b in (False, True)) for a in (False, True))
         self.reset()
 
     # ------------------------------------------------------------------ state
@@ -133,7 +160,7 @@ class Driveline:
         self.i = p.cvt_ratio_min
         self.engine_on = False
         self.l1 = self.l2 = self.l3 = False
-        self.s_prev = [0.0, 0.0, 0.0]
+        self.s_prev = (0.0, 0.0, 0.0)
         self.fuel_g = 0.0
         self.distance_m = 0.0
         self.fuel_rate = 0.0
@@ -141,6 +168,8 @@ class Driveline:
         self.engine_stalls = 0
         self.t_on = 0.0
         self.t_p = 0.0
+        self._eta_key_t = self._eta_key_i = math.nan      # step()'s last efficiency look-up
+        self._eta_last = 1.0
         self.book = dict.fromkeys(BOOK_KEYS, 0.0)
         self.e_stored0 = self.stored_energy()
 
@@ -151,8 +180,9 @@ class Driveline:
 
     def measure(self) -> Measurement:
         """What the driveline's sensors report now."""
-        return Measurement(self.t, self.w_e, self.w_p, self.i * self.w_p, self.w_f, self.w_w,
-                           self.w_w * self.r, self.i, self.fuel_rate, self.fuel_g,
+        w_p, w_w, i = self.w_p, self.w_w, self.i
+        return Measurement(self.t, self.w_e, w_p, i * w_p, self.w_f, w_w, w_w * self.r, i,
+                           self.fuel_rate, self.fuel_g,
                            1.0 if self.engine_on else 0.0, 1.0 if self.l1 else 0.0,
                            1.0 if self.l2 else 0.0, 1.0 if self.l3 else 0.0)
 
@@ -189,122 +219,194 @@ class Driveline:
     # ------------------------------------------------------------------ step
     def step(self, cmd: ActuatorCommand, dt_s: float) -> None:
         """Advance the driveline by ``dt_s`` [s] under the actuator command ``cmd``."""
-        p = self.p
+        # Speed notes (this runs every control tick): parameters come from the copies
+        # cached in __init__, the state is read into locals (the attributes are kept in
+        # step wherever a helper such as _snap reads them) and committed at the end, and
+        # the clutch friction and table look-ups are inlined.  Every arithmetic expression
+        # keeps its original operand order, so the results are bit-identical.
         book = self.book
-        eng = self.engine
+        hybrid = self.hybrid
         # -------- clutches: open, lock
-        caps = (cmd.c1_torque_nm, cmd.c2_torque_nm if self.hybrid else 0.0, cmd.c3_torque_nm)
-        if self.l1 and caps[0] <= 0.0:
-            self.l1 = False
-        if self.l2 and caps[1] <= 0.0:
-            self.l2 = False
-        if self.l3 and caps[2] <= 0.0:
-            self.l3 = False
+        cap1 = cmd.c1_torque_nm
+        cap2 = cmd.c2_torque_nm if hybrid else 0.0
+        cap3 = cmd.c3_torque_nm
+        l1, l2, l3 = self.l1, self.l2, self.l3
+        if l1 and cap1 <= 0.0:
+            self.l1 = l1 = False
+        if l2 and cap2 <= 0.0:
+            self.l2 = l2 = False
+        if l3 and cap3 <= 0.0:
+            self.l3 = l3 = False
         # -------- engine start / stop
-        if cmd.engine_on >= 0.5 and not self.engine_on:
-            self.engine_on = True
-            self.engine_starts += 1
-            e_fuel = p.engine_start_fuel_g * self.lhv_j_g
-            self.fuel_g += p.engine_start_fuel_g
-            book["fuel"] += e_fuel
-            ke0 = 0.5 * self.j_e * self.w_e ** 2
-            if not self.l1:
-                self.w_e = max(self.w_e, p.engine_idle_speed_rad_s)
-            book["engine_start"] += e_fuel - (0.5 * self.j_e * self.w_e ** 2 - ke0)
-        elif cmd.engine_on < 0.5 and self.engine_on:
-            self.engine_on = False
-            if not self.l1:
+        engine_on = self.engine_on
+        if not engine_on:
+            if cmd.engine_on >= 0.5:
+                self.engine_on = engine_on = True
+                self.engine_starts += 1
+                start_fuel = self._start_fuel_g
+                e_fuel = start_fuel * self.lhv_j_g
+                self.fuel_g += start_fuel
+                book["fuel"] += e_fuel
+                ke0 = 0.5 * self.j_e * self.w_e ** 2
+                if not l1:
+                    self.w_e = max(self.w_e, self._idle)
+                book["engine_start"] += e_fuel - (0.5 * self.j_e * self.w_e ** 2 - ke0)
+        elif cmd.engine_on < 0.5:
+            self.engine_on = engine_on = False
+            if not l1:
                 book["engine_stop"] += 0.5 * self.j_e * self.w_e ** 2
                 self.w_e = 0.0
-        tol = p.clutch_lock_speed_tol_rad_s
         fd = self.fd
         i_f = self.i_f
-        s1 = self.w_e - self.w_p
-        if not self.l1 and caps[0] > 0.0 and (abs(s1) < tol or s1 * self.s_prev[0] < 0.0):
-            self._snap(self.j_e, self.w_e, "c1_engagement")
-            self.l1 = True
-            self.w_e = self.w_p
-        s2 = self.w_f - i_f * self.w_p
-        if self.hybrid and not self.l2 and caps[1] > 0.0 and (abs(s2) < tol or s2 * self.s_prev[1] < 0.0):
-            self._snap(self.j_f * i_f * i_f, self.w_f / i_f, "c2_engagement")
-            self.l2 = True
-            self.w_f = i_f * self.w_p
-        s3 = self.i * self.w_p - fd * self.w_w
-        if not self.l3 and caps[2] > 0.0 and (abs(s3) < tol or s3 * self.s_prev[2] < 0.0):
-            k = self.i / fd
-            if k > 0.0:
-                self._snap(self.j_w * k * k, self.w_w / k, "c3_slip")
-                self.l3 = True
-                self.w_w = self.w_p * k
-        # -------- variator ratio: first-order lag and rate limit
-        rmin, rmax = p.cvt_ratio_min, p.cvt_ratio_max
         i0 = self.i
-        target = min(rmax, max(rmin, cmd.cvt_ratio))
-        tau = p.cvt_ratio_time_constant_s
-        rate = (target - i0) / (tau if tau > dt_s else dt_s)
-        rlim = p.cvt_ratio_rate_max_per_s
-        rate = rlim if rate > rlim else (-rlim if rate < -rlim else rate)
-        i1 = min(rmax, max(rmin, i0 + rate * dt_s))
-        di = (i1 - i0) / dt_s
+        if not l1 and cap1 > 0.0:
+            s1 = self.w_e - self.w_p
+            if abs(s1) < self._lock_tol or s1 * self.s_prev[0] < 0.0:
+                self._snap(self.j_e, self.w_e, "c1_engagement")
+                self.l1 = l1 = True
+                self.w_e = self.w_p
+        if hybrid and not l2 and cap2 > 0.0:
+            s2 = self.w_f - i_f * self.w_p
+            if abs(s2) < self._lock_tol or s2 * self.s_prev[1] < 0.0:
+                self._snap(self.j_f * i_f * i_f, self.w_f / i_f, "c2_engagement")
+                self.l2 = l2 = True
+                self.w_f = i_f * self.w_p
+        if not l3 and cap3 > 0.0:
+            s3 = i0 * self.w_p - fd * self.w_w
+            if abs(s3) < self._lock_tol or s3 * self.s_prev[2] < 0.0:
+                k = i0 / fd
+                if k > 0.0:
+                    self._snap(self.j_w * k * k, self.w_w / k, "c3_slip")
+                    self.l3 = l3 = True
+                    self.w_w = self.w_p * k
+        # -------- variator ratio: first-order lag and rate limit
+        # (``min(rmax, max(rmin, x))`` written out: same result, no builtin calls)
+        rmin, rmax = self._rmin, self._rmax
+        x = cmd.cvt_ratio
+        x = x if x > rmin else rmin
+        target = x if x < rmax else rmax
+        if target == i0:
+            # settled: rate 0, so the lag below would give exactly i1 = i0 and di = 0
+            i1 = i0
+            di = 0.0
+        else:
+            tau = self._tau
+            rate = (target - i0) / (tau if tau > dt_s else dt_s)
+            rlim = self._rate_max
+            rate = rlim if rate > rlim else (-rlim if rate < -rlim else rate)
+            x = i0 + rate * dt_s
+            x = x if x > rmin else rmin
+            i1 = x if x < rmax else rmax
+            di = (i1 - i0) / dt_s
         # -------- engine torque and fuel
-        w_e0 = self.w_e
-        if self.engine_on:
+        w_e0, w_p0, w_f0, w_w0 = self.w_e, self.w_p, self.w_f, self.w_w
+        if engine_on:
             tq = cmd.engine_torque_nm
             if tq > 0.0:
-                t_e = min(tq, eng.full_load(w_e0))
-                fuel_rate = eng.fuel_g_s(w_e0, t_e)
-            elif p.engine_fuel_cutoff and tq < 0.0 and w_e0 >= p.engine_cutoff_min_speed_rad_s:
-                t_e = -eng.friction(w_e0)
+                t_max = self._full_load(w_e0)
+                t_e = t_max if t_max < tq else tq            # min(tq, full load)
+                fuel_rate = self._fuel_map(w_e0, t_e)            # EngineMap.fuel_g_s
+                if not fuel_rate > self._idle_fuel:
+                    fuel_rate = self._idle_fuel
+            elif self._fuel_cutoff and tq < 0.0 and w_e0 >= self._cutoff_speed:
+                t_e = -self._friction_tq(w_e0)
                 fuel_rate = 0.0
             else:
                 t_e = 0.0
-                fuel_rate = eng.fuel_g_s(w_e0, 0.0)
+                fuel_rate = self._fuel_map(w_e0, 0.0)            # EngineMap.fuel_g_s
+                if not fuel_rate > self._idle_fuel:
+                    fuel_rate = self._idle_fuel
         else:
-            t_e = -eng.friction(w_e0) if (self.l1 and w_e0 > 0.0) else 0.0
+            t_e = -self._friction_tq(w_e0) if (l1 and w_e0 > 0.0) else 0.0
             fuel_rate = 0.0
         # -------- loss and clutch torques
-        w_p0, w_f0, w_w0 = self.w_p, self.w_f, self.w_w
-        if self.hybrid:
+        if hybrid:
             p_fl = self.fl_a + self.fl_b * w_f0
             t_fl = (p_fl if p_fl > 0.0 else 0.0) / (w_f0 if w_f0 > 1.0 else 1.0)
         else:
             t_fl = 0.0
-        t_pump = p.cvt_pump_torque_nm * (w_p0 if w_p0 < 1.0 else 1.0)
-        drag = p.clutch_drag_torque_nm
+        t_pump = self._pump * (w_p0 if w_p0 < 1.0 else 1.0)
+        drag = self._drag
         s1 = w_e0 - w_p0
         s2 = w_f0 - i_f * w_p0
         s3 = i0 * w_p0 - fd * w_w0
-        t1 = 0.0 if self.l1 else _friction(s1, caps[0], drag, self.engine_on or w_e0 > 0.0)
-        t2 = 0.0 if (self.l2 or not self.hybrid) else _friction(s2, caps[1], drag, True)
-        t3 = 0.0 if self.l3 else _friction(s3, caps[2], drag, True)
-        self.s_prev = [s1, s2, s3]
+        # clutch friction torques: _friction() inlined (see there for the rule)
+        if l1:
+            t1 = 0.0
+        else:
+            t = cap1 if cap1 > 0.0 else (drag if (engine_on or w_e0 > 0.0) else 0.0)
+            t1 = 0.0 if t == 0.0 else (t if s1 > 0.05 else (-t if s1 < -0.05 else t * s1 / 0.05))
+        if l2 or not hybrid:
+            t2 = 0.0
+        else:
+            t = cap2 if cap2 > 0.0 else drag
+            t2 = 0.0 if t == 0.0 else (t if s2 > 0.05 else (-t if s2 < -0.05 else t * s2 / 0.05))
+        if l3:
+            t3 = 0.0
+        else:
+            t = cap3 if cap3 > 0.0 else drag
+            t3 = 0.0 if t == 0.0 else (t if s3 > 0.05 else (-t if s3 < -0.05 else t * s3 / 0.05))
+        self.s_prev = (s1, s2, s3)
         # -------- road load and brake, eq. (3)
         t_aero = self.c_aero * w_w0 * w_w0
         t_roll = self.t_roll * (w_w0 / 0.1 if w_w0 < 0.1 else 1.0)
         t_brake = cmd.brake_torque_nm
         # -------- dynamics
-        j_g = self.j_p0 + (self.j_e if self.l1 else 0.0) + (self.j_f * i_f * i_f if self.l2 else 0.0)
-        t_g = -t_pump + (t_e if self.l1 else t1) + (-i_f * t_fl if self.l2 else i_f * t2)
-        eta = self.cvt_eta(self.t_p, i0)
-        if self.l3:
+        j_w = self.j_w
+        j_g = self._j_group[l1][l2]
+        t_g = -t_pump + (t_e if l1 else t1) + (-i_f * t_fl if l2 else i_f * t2)
+        # variator efficiency eta(|T_p| of the last step, i0): CvtEfficiency / Table2D.__call__
+        # inlined (the same bilinear arithmetic), and the last result reused while its two
+        # inputs are exactly the same (about a third of the steps)
+        t_p0 = self.t_p
+        if self._eta_lossless:
+            eta = 1.0
+        elif t_p0 == self._eta_key_t and i0 == self._eta_key_i:
+            eta = self._eta_last
+        else:
+            tab = self._eta_table
+            u = (abs(t_p0) - tab.x0) * tab.inv_dx
+            n1 = tab.nx1
+            if u <= 0.0:
+                ti, fu = 0, 0.0
+            elif u >= n1:
+                ti, fu = n1 - 1, 1.0
+            else:
+                ti = trunc(u)
+                fu = u - ti
+            v = (i0 - tab.y0) * tab.inv_dy
+            n1 = tab.ny1
+            if v <= 0.0:
+                tj, fv = 0, 0.0
+            elif v >= n1:
+                tj, fv = n1 - 1, 1.0
+            else:
+                tj = trunc(v)
+                fv = v - tj
+            z, dz = tab.z, tab.dz
+            ea = z[ti][tj] + fv * dz[ti][tj]
+            eb = z[ti + 1][tj] + fv * dz[ti + 1][tj]
+            eta = ea + fu * (eb - ea)
+            self._eta_key_t, self._eta_key_i, self._eta_last = t_p0, i0, eta
+        if l3:
             k = fd / i0                      # w_p = k w_w
             dk = -k * di / i0
             t_load = t_aero + t_roll + (t_brake if w_w0 > 0.0 else 0.0)
             num = t_g - j_g * dk * w_w0
-            a = (eta * k * num - t_load) / (self.j_w + eta * k * k * j_g)
+            a = (eta * k * num - t_load) / (j_w + eta * k * k * j_g)
             t_p = t_g - j_g * (k * a + dk * w_w0)
             e_used = eta
             if t_p < 0.0:
                 e_used = 1.0 / eta
-                a = (e_used * k * num - t_load) / (self.j_w + e_used * k * k * j_g)
+                a = (e_used * k * num - t_load) / (j_w + e_used * k * k * j_g)
                 t_p = t_g - j_g * (k * a + dk * w_w0)
             t_s = e_used * t_p / i0
             w_w1 = w_w0 + a * dt_s
             if w_w1 < 0.0:
                 w_w1 = 0.0
             w_p1 = w_w1 * fd / i1
-            if abs(t_s) > caps[2] * 1.0001:
-                self.l3 = False              # capacity exceeded: slips from the next step
+            if abs(t_s) > cap3 * 1.0001:
+                self.l3 = l3 = False         # capacity exceeded: slips from the next step
         else:
             t_p = t3 * i0 / eta if t3 > 0.0 else t3 * i0 * eta
             t_s = t3
@@ -312,24 +414,24 @@ class Driveline:
             if w_p1 < 0.0:
                 w_p1 = 0.0
             if w_w0 > 0.0 or t3 * fd > t_roll + t_brake:
-                w_w1 = w_w0 + (t3 * fd - t_aero - t_roll - t_brake) / self.j_w * dt_s
+                w_w1 = w_w0 + (t3 * fd - t_aero - t_roll - t_brake) / j_w * dt_s
             else:
                 w_w1 = w_w0                  # held at rest by brake / rolling resistance
             if w_w1 < 0.0:
                 w_w1 = 0.0
         self.t_p = t_p
         # free bodies
-        if self.l1:
+        if l1:
             w_e1 = w_p1
-        elif self.engine_on:
+        elif engine_on:
             w_e1 = w_e0 + (t_e - t1) / self.j_e * dt_s
             if w_e1 < 0.0:
                 w_e1 = 0.0
         else:
             w_e1 = 0.0
-        if self.l2:
+        if l2:
             w_f1 = i_f * w_p1
-        elif self.hybrid:
+        elif hybrid:
             w_f1 = w_f0 + (-t2 - t_fl) / self.j_f * dt_s
             if w_f1 < 0.0:
                 w_f1 = 0.0
@@ -341,33 +443,41 @@ class Driveline:
         wwm = (w_w0 + w_w1) * h
         wem = (w_e0 + w_e1) * h
         wfm = (w_f0 + w_f1) * h
-        e_fuel = fuel_rate * dt_s * self.lhv_j_g
-        book["fuel"] += e_fuel
-        book["engine_loss"] += e_fuel - t_e * wem
-        book["flywheel_loss"] += t_fl * wfm
+        ws_sum = i0 * w_p0 + i1 * w_p1       # twice the mean secondary speed
+        # A flow that is exactly zero this step is not booked: every book starts at +0.0,
+        # so it can never hold -0.0, and adding a (signed) zero leaves it bit-identical.
+        if engine_on or l1:                  # else no fuel and no engine torque
+            e_fuel = fuel_rate * dt_s * self.lhv_j_g
+            book["fuel"] += e_fuel
+            book["engine_loss"] += e_fuel - t_e * wem
+        if hybrid:                           # else no flywheel
+            book["flywheel_loss"] += t_fl * wfm
         book["cvt_pump"] += t_pump * wpm
-        book["cvt_belt_loss"] += t_p * wpm - t_s * (i0 * w_p0 + i1 * w_p1) * h
-        book["aero_drag"] += t_aero * wwm
-        book["rolling_resistance"] += t_roll * wwm
-        if w_w0 > 0.0 or not self.l3:
-            book["friction_brake"] += t_brake * wwm
-        if not self.l1:
-            book["clutch_drag" if caps[0] <= 0.0 else "c1_engagement"] += t1 * (wem - wpm)
-        if self.hybrid and not self.l2:
-            book["clutch_drag" if caps[1] <= 0.0 else "c2_engagement"] += t2 * (wfm - i_f * wpm)
-        if not self.l3:
-            book["clutch_drag" if caps[2] <= 0.0 else "c3_slip"] += t3 * ((i0 * w_p0 + i1 * w_p1) * h - fd * wwm)
+        book["cvt_belt_loss"] += t_p * wpm - t_s * ws_sum * h
+        if wwm:                              # else the wheels stood still all step
+            book["aero_drag"] += t_aero * wwm
+            book["rolling_resistance"] += t_roll * wwm
+            if t_brake and (w_w0 > 0.0 or not l3):
+                book["friction_brake"] += t_brake * wwm
+            self.distance_m += wwm * self.r
+        # t1 / t2 / t3 are 0 for a locked clutch (and for C2 of the direct driveline)
+        if t1:
+            book["clutch_drag" if cap1 <= 0.0 else "c1_engagement"] += t1 * (wem - wpm)
+        if t2:
+            book["clutch_drag" if cap2 <= 0.0 else "c2_engagement"] += t2 * (wfm - i_f * wpm)
+        if t3:
+            book["clutch_drag" if cap3 <= 0.0 else "c3_slip"] += t3 * (ws_sum * h - fd * wwm)
         # -------- stall: a running engine dragged below half its idle speed dies
-        if self.engine_on and w_e1 < 0.5 * p.engine_idle_speed_rad_s and t_e >= 0.0 and self.t_on > 0.5:
-            self.engine_on = False
+        if engine_on and w_e1 < self._stall_speed and t_e >= 0.0 and self.t_on > 0.5:
+            self.engine_on = engine_on = False
             self.engine_stalls += 1
-        self.t_on = self.t_on + dt_s if self.engine_on else 0.0
+        self.t_on = self.t_on + dt_s if engine_on else 0.0
         # -------- commit
         self.i = i1
         self.w_p, self.w_w, self.w_e, self.w_f = w_p1, w_w1, w_e1, w_f1
         self.fuel_rate = fuel_rate
-        self.fuel_g += fuel_rate * dt_s
-        self.distance_m += wwm * self.r
+        if fuel_rate:                        # (fuel_g starts at +0.0: skipping zeros is exact)
+            self.fuel_g += fuel_rate * dt_s
         self.t += dt_s
 
     # ------------------------------------------------------------------ books

@@ -75,34 +75,40 @@ def run(p, cycle: Cycle | str | None = None, history: bool = True) -> dict:
     if cycle is None or isinstance(cycle, str):
         cycle = load_cycle(cycle or p.cycle)
     loop = Loop(p, cycle)
-    plant, driver, pmap, steer, ctrl = loop.plant, loop.driver, loop.pedal_map, loop.steering, loop.controllers
+    plant, driver = loop.plant, loop.driver
+    # the per-tick methods bound once (saves an attribute look-up per call and tick)
+    measure, plant_step = plant.measure, plant.step
+    driver_step, pmap_step = driver.step, loop.pedal_map.step
+    steer_step, ctrl_step = loop.steering.step, loop.controllers.step
     dt = p.control_period_s
     n = n_ticks(cycle, dt)
     tol = p.trace_miss_tolerance_m_s
     miss = 0
     hist = {k: [] for k in HISTORY_KEYS} if history else None
+    appends = tuple(hist[k].append for k in HISTORY_KEYS) if history else ()
     w_f_min = w_f_max = plant.w_f
-    for k in range(n):
-        m = plant.measure()
-        ped = driver.step(m.t_s, m.vehicle_speed_m_s)
-        dem = pmap.step(ped, m.vehicle_speed_m_s)
-        sp = steer.step(dem, m, dt)
-        cmd = ctrl.step(sp, m, dt)
-        plant.step(cmd, dt)
-        v_ref = cycle.speed(m.t_s)
-        if abs(m.vehicle_speed_m_s - v_ref) > tol:
+    for _ in range(n):
+        m = measure()
+        v = m.vehicle_speed_m_s
+        ped = driver_step(m.t_s, v)
+        dem = pmap_step(ped, v)
+        sp = steer_step(dem, m, dt)
+        cmd = ctrl_step(sp, m, dt)
+        plant_step(cmd, dt)
+        v_ref = driver.v_ref                # = cycle.speed(m.t_s), looked up by the driver
+        if abs(v - v_ref) > tol:
             miss += 1
         w_f = plant.w_f
         if w_f < w_f_min:
             w_f_min = w_f
         elif w_f > w_f_max:
             w_f_max = w_f
-        if hist is not None:
-            for key, val in zip(HISTORY_KEYS, (m.t_s, v_ref, m.vehicle_speed_m_s, m.flywheel_speed_rad_s,
-                                               m.engine_speed_rad_s, m.primary_speed_rad_s, m.cvt_ratio,
-                                               m.fuel_used_g, sp.mode, ped.drive_pedal, ped.brake_pedal,
-                                               dem.power_w)):
-                hist[key].append(val)
+        if history:
+            for add, val in zip(appends, (m.t_s, v_ref, v, m.flywheel_speed_rad_s,
+                                          m.engine_speed_rad_s, m.primary_speed_rad_s, m.cvt_ratio,
+                                          m.fuel_used_g, sp.mode, ped.drive_pedal, ped.brake_pedal,
+                                          dem.power_w)):
+                add(val)
     res = summarise(p, cycle, plant, miss * dt, (w_f_min, w_f_max))
     if hist is not None:
         res["history"] = hist

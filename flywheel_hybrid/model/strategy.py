@@ -21,7 +21,7 @@ Direct driveline (seed V)
 from __future__ import annotations
 
 from flywheel_hybrid.model.engine import EngineMap
-from flywheel_hybrid.model.modes import Mode
+from flywheel_hybrid.model.modes import MODE_VALUE_BY_INDEX, Mode
 from flywheel_hybrid.model.plant import flywheel_gear_ratio
 from flywheel_hybrid.model.signals import Measurement, Setpoints, WheelDemand
 
@@ -29,9 +29,12 @@ SYNC_TOL_RAD_S = 2.0       # engine-primary speed match before C1 is asked to cl
 LAUNCH_ETA_GUESS = 0.9     # variator efficiency assumed in the launch torque feed-forward
 BOOST_RATIO = 0.995        # hybrid: CVT this close to its top ratio with drive demand -> direct mode
 BOOST_EXIT = 0.9           # back to the flywheel once w_s < BOOST_EXIT * i_max * w_f / i_f
-OVERRUN_TORQUE_NM = -1.0
+OVERRUN_TORQUE_NM = -1.0   # any negative engine torque request means overrun (fuel cut-off)
 FULL_TOL_RAD_S = 0.5       # primary this close to w_f^max / i_f counts as a full flywheel
-FULL_HYST_RAD_S = 4.0      # ... until it has fallen this far below (or the driver drives)   # any negative engine torque request means overrun (fuel cut-off)
+FULL_HYST_RAD_S = 4.0      # ... until it has fallen this far below (or the driver drives)
+
+_DIRECT_MODE = float(Mode.DIRECT)
+_FLOAT = (0.0, 1.0)        # clutch request 0/1 -> contract float (a tuple index is cheaper than float())
 
 
 class SteeringManagement:
@@ -58,6 +61,28 @@ class SteeringManagement:
         self.full = False
         self.following = False
         self.w_pd = 0.0
+        # Per-tick constants, cached once: Params attribute access is comparatively slow
+        # and step() runs every control tick.  Each is formed with exactly the operations
+        # (and operand order) step() used to form it, so the results do not change.
+        self._gamma = self.engine.gamma.__call__   # bound: cheaper than calling the table
+        self._rmin = p.cvt_ratio_min
+        self._rmax = p.cvt_ratio_max
+        self._w_f_min = p.flywheel_min_speed_rad_s
+        self._w_f_max = p.flywheel_max_speed_rad_s
+        self._w_cap = p.flywheel_max_speed_rad_s / self.i_f
+        self._standstill = p.standstill_speed_m_s
+        self._boost_in = BOOST_RATIO * p.cvt_ratio_max
+        self._boost_out = BOOST_EXIT * p.cvt_ratio_max
+        self._charge_at_standstill = p.charge_at_standstill
+        self._decouple_at_standstill = p.decouple_flywheel_at_standstill
+        self._idle = p.engine_idle_speed_rad_s
+        self._engage = p.clutch_engage_torque_nm
+        self._launch = p.launch_engine_speed_rad_s
+        self._stop_lock = 1.05 * p.engine_idle_speed_rad_s
+        self._direct_min = p.direct_min_engine_speed_rad_s
+        # eq. (10) inertia J without / with the engine coupled
+        self._j_free = self.j_fp + p.cvt_primary_inertia_kg_m2 + 0.0
+        self._j_coupled = self.j_fp + p.cvt_primary_inertia_kg_m2 + p.engine_inertia_kg_m2
 
     # ------------------------------------------------------------------ eq. (10)
     def eq10_rhs(self, w_p: float, p_wd: float, engine_coupled: bool, j: float) -> float:
@@ -68,105 +93,121 @@ class SteeringManagement:
 
     def eq10_step(self, w_p: float, p_wd: float, engine_coupled: bool, dt_s: float) -> float:
         """One Heun step of eq. (10) from ``w_p`` over ``dt_s``: the next w_p,d [rad/s]."""
-        j = self.j_fp + self.p.cvt_primary_inertia_kg_m2 + (self.p.engine_inertia_kg_m2 if engine_coupled else 0.0)
-        k1 = self.eq10_rhs(w_p, p_wd, engine_coupled, j)
-        k2 = self.eq10_rhs(w_p + dt_s * k1, p_wd, engine_coupled, j)
+        # eq10_rhs() inlined for both stages (hot path); the arithmetic is eq10_rhs's
+        if engine_coupled:
+            j = self._j_coupled
+            gamma = self._gamma
+            k1 = (gamma(w_p) - p_wd / (w_p if w_p > 1.0 else 1.0)) / j
+            w2 = w_p + dt_s * k1
+            k2 = (gamma(w2) - p_wd / (w2 if w2 > 1.0 else 1.0)) / j
+        else:
+            j = self._j_free
+            k1 = (0.0 - p_wd / (w_p if w_p > 1.0 else 1.0)) / j
+            w2 = w_p + dt_s * k1
+            k2 = (0.0 - p_wd / (w2 if w2 > 1.0 else 1.0)) / j
         return w_p + 0.5 * dt_s * (k1 + k2)
 
     # ------------------------------------------------------------------ step
     def step(self, d: WheelDemand, m: Measurement, dt_s: float) -> Setpoints:
-        """Setpoints for this tick from the wheel demand ``d`` and the measurement ``m``."""
-        if self.hybrid:
-            return self._hybrid(d, m, dt_s)
-        return self._direct(d, m)
+        """Setpoints for this tick from the wheel demand ``d`` and the measurement ``m``.
 
-    def _hybrid(self, d: WheelDemand, m: Measurement, dt_s: float) -> Setpoints:
-        p = self.p
+        The hybrid strategy is written out here (it runs every tick, and a further call
+        costs); the direct driveline's is :meth:`_direct`.
+        """
+        if not self.hybrid:
+            return self._direct(d, m)
         fd, i_f = self.fd, self.i_f
-        rmin, rmax = p.cvt_ratio_min, p.cvt_ratio_max
+        rmin, rmax = self._rmin, self._rmax
+        power = d.power_w
+        torque = d.torque_nm
         w_f = m.flywheel_speed_rad_s
         w_p = m.primary_speed_rad_s
-        w_cap = p.flywheel_max_speed_rad_s / i_f
-        if not self.charging and w_f <= p.flywheel_min_speed_rad_s:
-            self.charging = True
-        elif self.charging and w_f >= p.flywheel_max_speed_rad_s:
-            self.charging = False
-        standstill = m.vehicle_speed_m_s < p.standstill_speed_m_s and d.torque_nm <= 0.0
+        w_cap = self._w_cap
+        charging = self.charging
+        if not charging and w_f <= self._w_f_min:
+            self.charging = charging = True
+        elif charging and w_f >= self._w_f_max:
+            self.charging = charging = False
+        standstill = m.vehicle_speed_m_s < self._standstill and torque <= 0.0
         w_grp = w_f / i_f                       # primary speed the flywheel imposes via C2
         ws_wheel = m.wheel_speed_rad_s * fd     # secondary speed the wheels need
+        c3_locked = m.c3_locked >= 0.5
         # seed sec. VI: with the CVT at its highest ratio the flywheel is too slow for the
         # vehicle speed; it is decoupled and the engine drives alone (direct mode) until
         # the vehicle is slow enough for the flywheel again
-        if not self.boost and d.power_w > 0.0 and m.c3_locked >= 0.5 and m.cvt_ratio >= BOOST_RATIO * rmax:
-            self.boost = True
+        boost = self.boost
+        if not boost and power > 0.0 and c3_locked and m.cvt_ratio >= self._boost_in:
+            self.boost = boost = True
             self.boost_entries += 1
-        elif self.boost and (standstill or ws_wheel < BOOST_EXIT * rmax * w_grp):
-            self.boost = False
-        engine_on = (self.charging or self.boost) and not (standstill and not p.charge_at_standstill)
+        elif boost and (standstill or ws_wheel < self._boost_out * w_grp):
+            self.boost = boost = False
+        engine_on = (charging or boost) and not (standstill and not self._charge_at_standstill)
         c1_locked = m.c1_locked >= 0.5
-        if self.boost and c1_locked:
+        if boost and c1_locked:
             w_pd, ratio, t_e = self._direct_point(d, ws_wheel, w_p)
             self.w_pd = w_pd
             self.following = False
-            brake = -d.torque_nm if d.torque_nm < 0.0 else 0.0
-            return Setpoints(ratio, t_e, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, brake, float(Mode.DIRECT), w_pd)
+            brake = -torque if torque < 0.0 else 0.0
+            return Setpoints(ratio, t_e, 0.0, 1.0, 1.0, 0.0, 1.0, 0.0, brake, _DIRECT_MODE, w_pd)
         # the decoupled engine synchronises to the primary (never below its idle speed)
-        w_sync = w_grp if w_grp > p.engine_idle_speed_rad_s else p.engine_idle_speed_rad_s
+        idle = self._idle
+        w_sync = w_grp if w_grp > idle else idle
         synced = abs(m.engine_speed_rad_s - w_sync) < SYNC_TOL_RAD_S
         c1 = 1 if engine_on and (c1_locked or synced) else 0
-        c2 = 0 if (standstill and p.decouple_flywheel_at_standstill and not self.charging) else 1
+        c2 = 0 if (standstill and self._decouple_at_standstill and not charging) else 1
         can_lock = ws_wheel >= rmin * w_grp
         brake = 0.0
         c3_torque = 0.0
         w_pd = w_grp
-        t_e = self.engine.gamma(w_p) if c1_locked else 0.0
+        t_e = self._gamma(w_p) if c1_locked else 0.0
         ratio = rmin
         if standstill:
             c3 = 0
-            brake = -d.torque_nm
-        elif m.c3_locked < 0.5 and not can_lock:
-            if d.torque_nm > 0.0 and c2:
+            brake = -torque
+        elif not c3_locked and not can_lock:
+            if torque > 0.0 and c2:
                 c3 = 1
-                c3_torque = d.torque_nm / fd
+                c3_torque = torque / fd
             else:
                 c3 = 0
-                brake = -d.torque_nm if d.torque_nm < 0.0 else 0.0
+                brake = -torque if torque < 0.0 else 0.0
         else:
             c3 = 1
             # eq. (10) is integrated as its own state while C3 holds; it restarts from the
             # measured primary speed whenever the driveline was not following it.
-            w_start = self.w_pd if (self.following and m.c3_locked >= 0.5) else w_p
-            w_free = self.eq10_step(w_start, d.power_w, c1_locked, dt_s)
+            w_start = self.w_pd if (self.following and c3_locked) else w_p
+            w_free = self.eq10_step(w_start, power, c1_locked, dt_s)
             w_pd = w_free if w_free < w_cap else w_cap
             # the CVT can realise only w_s / rmax .. w_s / rmin
             lo_w, hi_w = ws_wheel / rmax, ws_wheel / rmin
             w_pd = lo_w if w_pd < lo_w else (hi_w if w_pd > hi_w else w_pd)
             ratio = ws_wheel / w_pd if w_pd > 1.0 else rmax
-            if d.power_w > 0.0 or w_grp < w_cap - FULL_HYST_RAD_S:
+            if power > 0.0 or w_grp < w_cap - FULL_HYST_RAD_S:
                 self.full = False
             elif w_free > w_cap and w_p >= w_cap - FULL_TOL_RAD_S:
                 self.full = True                 # latched for the rest of this braking
-            if d.power_w <= 0.0 and (w_free > hi_w or self.full):
+            if power <= 0.0 and (w_free > hi_w or self.full):
                 # CVT at its lowest ratio (the wheels would drag the flywheel down) or the
                 # flywheel full: C3 opens, the friction brake takes the braking, and the
                 # ratio keeps the secondary synchronised for a slip-free re-engagement
                 c3 = 0
-                brake = -d.torque_nm if d.torque_nm < 0.0 else 0.0
+                brake = -torque if torque < 0.0 else 0.0
                 ratio = ws_wheel / w_grp if w_grp > 1.0 else rmax
-            elif d.power_w < 0.0:
+            elif power < 0.0:
                 if w_free > w_cap:
                     dw_free = w_free - w_p
                     frac = (w_cap - w_p) / dw_free if w_cap > w_p else 0.0
-                    brake = (1.0 - frac) * -d.torque_nm
+                    brake = (1.0 - frac) * -torque
             ratio = rmin if ratio < rmin else (rmax if ratio > rmax else ratio)
-            if c3 and m.c3_locked < 0.5:
-                c3_torque = p.clutch_engage_torque_nm   # re-engage gently at the synchronous ratio
-        self.following = c3 == 1 and not standstill and (m.c3_locked >= 0.5 or can_lock)
+            if c3 and not c3_locked:
+                c3_torque = self._engage         # re-engage gently at the synchronous ratio
+        self.following = c3 == 1 and not standstill and (c3_locked or can_lock)
         self.w_pd = w_pd
         speed_target = w_sync if (engine_on and not c1_locked) else 0.0
-        mode = Mode.from_clutches(c1, c2, c3)
-        return Setpoints(ratio, t_e, speed_target, 1.0 if engine_on else 0.0, float(c1), float(c2),
-                         float(c3), c3_torque, brake if brake > 0.0 else 0.0, float(mode), w_pd)
+        # Mode.from_clutches(c1, c2, c3) as its contract value, by table index
+        mode = MODE_VALUE_BY_INDEX[4 * c1 + 2 * c2 + c3]
+        return Setpoints(ratio, t_e, speed_target, 1.0 if engine_on else 0.0, _FLOAT[c1], _FLOAT[c2],
+                         _FLOAT[c3], c3_torque, brake if brake > 0.0 else 0.0, mode, w_pd)
 
     def _direct_point(self, d: WheelDemand, ws_wheel: float, w_p: float) -> tuple[float, float, float]:
         """Direct-mode operating point: eq. (10) with J_f = 0, ``Gamma(w) w = P_wd``.
@@ -174,13 +215,14 @@ class SteeringManagement:
         Returns (w_p,d, i_CVT,d, engine torque); the speed is kept within what the ratio
         range allows and above ``direct_min_engine_speed_rad_s``; no drive power -> overrun.
         """
-        p = self.p
-        rmin, rmax = p.cvt_ratio_min, p.cvt_ratio_max
-        lo = max(p.direct_min_engine_speed_rad_s, ws_wheel / rmax)
-        if d.power_w > 0.0:
-            w_pd = self.engine.optimal_speed_for_power(d.power_w)
+        rmin, rmax = self._rmin, self._rmax
+        lo = ws_wheel / rmax
+        lo = lo if lo > self._direct_min else self._direct_min    # max(direct_min, w_s / rmax)
+        power = d.power_w
+        if power > 0.0:
+            w_pd = self.engine.optimal_speed_for_power(power)
             w_pd = lo if w_pd < lo else w_pd
-            t_e = d.power_w / (w_p if w_p > 1.0 else 1.0)
+            t_e = power / (w_p if w_p > 1.0 else 1.0)
         else:
             w_pd = lo
             t_e = OVERRUN_TORQUE_NM              # overrun: fuel cut-off where allowed
@@ -191,40 +233,39 @@ class SteeringManagement:
         return w_pd, ratio, t_e
 
     def _direct(self, d: WheelDemand, m: Measurement) -> Setpoints:
-        p = self.p
         fd = self.fd
-        rmin, rmax = p.cvt_ratio_min, p.cvt_ratio_max
-        w_p = m.primary_speed_rad_s
+        rmin = self._rmin
+        idle = self._idle
+        torque = d.torque_nm
         ws_wheel = m.wheel_speed_rad_s * fd
         w_lock = ws_wheel / rmin                # primary speed with C3 closed at the lowest ratio
-        standstill = m.vehicle_speed_m_s < p.standstill_speed_m_s and d.torque_nm <= 0.0
-        brake = -d.torque_nm if d.torque_nm < 0.0 else 0.0
+        standstill = m.vehicle_speed_m_s < self._standstill and torque <= 0.0
+        brake = -torque if torque < 0.0 else 0.0
         c3_torque = 0.0
         t_e = 0.0
         speed_target = 0.0
         ratio = rmin
-        w_pd = p.engine_idle_speed_rad_s
-        c1 = 1
+        w_pd = idle
         if standstill:
             c3 = 0
-            speed_target = p.engine_idle_speed_rad_s
-        elif m.c3_locked < 0.5 and w_lock < p.launch_engine_speed_rad_s:
-            if d.torque_nm > 0.0:
+            speed_target = idle
+        elif m.c3_locked < 0.5 and w_lock < self._launch:
+            if torque > 0.0:
                 c3 = 1
-                c3_torque = d.torque_nm / fd
-                speed_target = p.launch_engine_speed_rad_s
+                c3_torque = torque / fd
+                speed_target = self._launch
                 t_e = c3_torque * rmin / LAUNCH_ETA_GUESS
                 w_pd = speed_target
             else:
                 c3 = 0
-                speed_target = p.engine_idle_speed_rad_s
-        elif m.c3_locked >= 0.5 and d.torque_nm <= 0.0 and w_lock < 1.05 * p.engine_idle_speed_rad_s:
+                speed_target = idle
+        elif m.c3_locked >= 0.5 and torque <= 0.0 and w_lock < self._stop_lock:
             c3 = 0                              # about to stop: decouple above idle
-            speed_target = p.engine_idle_speed_rad_s
+            speed_target = idle
         else:
             c3 = 1
-            w_pd, ratio, t_e = self._direct_point(d, ws_wheel, w_p)
+            w_pd, ratio, t_e = self._direct_point(d, ws_wheel, m.primary_speed_rad_s)
         self.w_pd = w_pd
-        mode = Mode.from_clutches(c1, 0, c3)
-        return Setpoints(ratio, t_e, speed_target, 1.0, float(c1), 0.0, float(c3), c3_torque,
-                         brake, float(mode), w_pd)
+        # C1 always closed: Mode.from_clutches(1, 0, c3) as its contract value
+        return Setpoints(ratio, t_e, speed_target, 1.0, 1.0, 0.0, _FLOAT[c3], c3_torque,
+                         brake, MODE_VALUE_BY_INDEX[4 + c3], w_pd)

@@ -6,7 +6,12 @@ table edge: the edge value is held, which every caller documents.
 """
 from __future__ import annotations
 
+from math import trunc
 from typing import Sequence
+
+# ``math.trunc`` equals ``int`` on the (positive) float grid coordinates used below but is
+# several times cheaper to call; the differences ``y[i + 1] - y[i]`` are precomputed once
+# (``dy``/``dz``), which gives the very same floats as computing them per look-up.
 
 
 class Table1D:
@@ -20,7 +25,7 @@ class Table1D:
         Values at the breakpoints, same length.
     """
 
-    __slots__ = ("x0", "dx", "inv_dx", "n", "y", "x_last")
+    __slots__ = ("x0", "dx", "inv_dx", "n", "n1", "y", "dy", "x_last")
 
     def __init__(self, x: Sequence[float], y: Sequence[float]):
         if len(x) != len(y) or len(x) < 2:
@@ -32,19 +37,19 @@ class Table1D:
         self.inv_dx = 1.0 / self.dx
         self.n = len(x)
         self.x_last = float(x[-1])
+        self.n1 = self.n - 1
         self.y = [float(v) for v in y]
+        self.dy = [self.y[i + 1] - self.y[i] for i in range(self.n1)]
 
     def __call__(self, x: float) -> float:
         u = (x - self.x0) * self.inv_dx
         if u <= 0.0:
             return self.y[0]
-        n1 = self.n - 1
+        n1 = self.n1
         if u >= n1:
             return self.y[n1]
-        i = int(u)
-        f = u - i
-        y = self.y
-        return y[i] + f * (y[i + 1] - y[i])
+        i = trunc(u)
+        return self.y[i] + (u - i) * self.dy[i]
 
 
 class Table2D:
@@ -58,7 +63,7 @@ class Table2D:
         Values, row-major: ``z[i * len(y) + j]`` belongs to ``(x[i], y[j])``.
     """
 
-    __slots__ = ("x0", "inv_dx", "nx", "y0", "inv_dy", "ny", "z")
+    __slots__ = ("x0", "inv_dx", "nx", "y0", "inv_dy", "ny", "z", "dz", "nx1", "ny1")
 
     def __init__(self, x: Sequence[float], y: Sequence[float], z: Sequence[float]):
         if len(z) != len(x) * len(y) or len(x) < 2 or len(y) < 2:
@@ -70,28 +75,30 @@ class Table2D:
         self.inv_dy = (len(y) - 1) / (float(y[-1]) - self.y0)
         self.ny = len(y)
         self.z = [[float(z[i * len(y) + j]) for j in range(len(y))] for i in range(len(x))]
+        self.dz = [[row[j + 1] - row[j] for j in range(len(y) - 1)] for row in self.z]
+        self.nx1 = self.nx - 1
+        self.ny1 = self.ny - 1
 
     def __call__(self, x: float, y: float) -> float:
         u = (x - self.x0) * self.inv_dx
-        nx1 = self.nx - 1
+        nx1 = self.nx1
         if u <= 0.0:
             i, fu = 0, 0.0
         elif u >= nx1:
             i, fu = nx1 - 1, 1.0
         else:
-            i = int(u)
+            i = trunc(u)
             fu = u - i
         v = (y - self.y0) * self.inv_dy
-        ny1 = self.ny - 1
+        ny1 = self.ny1
         if v <= 0.0:
             j, fv = 0, 0.0
         elif v >= ny1:
             j, fv = ny1 - 1, 1.0
         else:
-            j = int(v)
+            j = trunc(v)
             fv = v - j
-        r0 = self.z[i]
-        r1 = self.z[i + 1]
-        a = r0[j] + fv * (r0[j + 1] - r0[j])
-        b = r1[j] + fv * (r1[j + 1] - r1[j])
+        z, dz = self.z, self.dz
+        a = z[i][j] + fv * dz[i][j]
+        b = z[i + 1][j] + fv * dz[i + 1][j]
         return a + fu * (b - a)
