@@ -81,18 +81,21 @@ class Graph:
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
 
     def stop(self, grace_s: float = 10.0) -> dict[str, int]:
-        """SIGINT every process, SIGKILL what is left after ``grace_s``; exit codes."""
-        for p in self.procs.values():
-            if p.poll() is None:
-                p.send_signal(signal.SIGINT)
+        """SIGINT every process (the recorder last, so it can take all that was sent),
+        SIGKILL what is left after ``grace_s``; exit codes."""
+        order = [n for n in self.procs if n != "recorder"] + ["recorder"]
         deadline = time.monotonic() + grace_s
-        for p in self.procs.values():
-            left = deadline - time.monotonic()
-            try:
-                p.wait(timeout=max(0.1, left))
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait(timeout=5)
+        for group in (order[:-1], order[-1:]):
+            for n in group:
+                if self.procs[n].poll() is None:
+                    self.procs[n].send_signal(signal.SIGINT)
+            for n in group:
+                p = self.procs[n]
+                try:
+                    p.wait(timeout=max(0.1, deadline - time.monotonic()))
+                except subprocess.TimeoutExpired:
+                    p.kill()
+                    p.wait(timeout=5)
         for log in self.logs.values():
             log.close()
         return {n: p.returncode for n, p in self.procs.items()}

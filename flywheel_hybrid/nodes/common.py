@@ -20,6 +20,7 @@ from collections import Counter
 
 import rclpy
 from rcl_interfaces.msg import FloatingPointRange, IntegerRange, ParameterDescriptor, ParameterType
+from rclpy.duration import Duration
 from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -150,12 +151,14 @@ class GraphNode(Node):
             self.get_logger().warning(f"refused input: {reason} (refused so far: {dict(self.refused)})")
             self.status("running")
 
-    def status(self, state: str, **extra) -> None:
-        """Publish this node's status JSON."""
+    def status(self, state: str, flush: bool = False, **extra) -> None:
+        """Publish this node's status JSON; ``flush`` waits (up to 1 s) until it is delivered."""
         doc = {"node": self.get_name(), "state": state, "refused": dict(self.refused),
                "last_reason": self.last_reason}
         doc.update(extra)
         self._status_pub.publish(String(data=json.dumps(doc, allow_nan=False)))
+        if flush:
+            self._status_pub.wait_for_all_acked(Duration(seconds=1.0))
 
     # -------------------------------------------------------------- lifetime
     def on_shutdown(self) -> None:
@@ -247,7 +250,7 @@ def run_node(factory, args=None, loop=None) -> int:
         if node is not None:
             try:
                 node.on_shutdown()
-                node.status("stopped")
+                node.status("stopped", flush=True)
             finally:
                 if getattr(node, "spinner", None) is not None:
                     node.spinner.close()

@@ -136,8 +136,8 @@ class PlantNode(GraphNode):
             timing = {"period_jitter_p99_ms": jit[int(0.99 * (len(jit) - 1))],
                       "period_jitter_max_ms": jit[-1], "late_command_ticks": self.late_ticks,
                       "safe_command_ticks": self.safe_ticks}
-        self.status(state, ticks=ticks, wall_s=wall, sim_s=ticks * self.dt, results=res, timing=timing,
-                    reason=reason)
+        self.status(state, flush=True, ticks=ticks, wall_s=wall, sim_s=ticks * self.dt, results=res,
+                    timing=timing, reason=reason)
         # stay up (answering nothing) until the launcher ends the graph
         while not self.stop_requested:
             time.sleep(0.05)

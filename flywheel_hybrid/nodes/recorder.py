@@ -97,9 +97,30 @@ class RecorderNode(GraphNode):
                                                    "n": len(lat)}
         return out
 
+    def _complete(self) -> bool:
+        meas = self.ticks[contract.MEASUREMENT.name]
+        expected = (max(meas) + 1) if meas else 0
+        return all(len(v) >= expected for v in self.ticks.values())
+
+    def drain(self, idle_s: float = 0.3, limit_s: float = 5.0) -> None:
+        """Take what is still queued (the recorder lags the loop) before the file closes."""
+        spinner = getattr(self, "spinner", None)
+        if spinner is None:
+            return
+        t_end = time.monotonic() + limit_s
+        last_n, last_change = -1, time.monotonic()
+        while time.monotonic() < t_end and not self._complete():
+            spinner.once(0.05)
+            n = sum(len(v) for v in self.ticks.values())
+            if n != last_n:
+                last_n, last_change = n, time.monotonic()
+            elif time.monotonic() - last_change > idle_s:
+                break
+
     def on_shutdown(self):
         if self.closed:
             return
+        self.drain()
         self.closed = True
         s = self.summary()
         self.mcap.write_metadata("flywheel_hybrid.recording",
