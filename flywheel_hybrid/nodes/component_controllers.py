@@ -22,6 +22,7 @@ class ControllersNode(GraphNode):
         self.last_sp_tick = -1
         self.timeout_ticks = max(1, int(round(self.p.heartbeat_timeout_s / self.dt)))
         self.safe_ticks = 0
+        self.in_safe = False
         self.contract_sub(contract.SETPOINTS, lambda k, s: self.on_input(0, k, s), self.check_setpoints)
         self.contract_sub(contract.MEASUREMENT, self.on_measurement)
 
@@ -34,11 +35,16 @@ class ControllersNode(GraphNode):
     def on_measurement(self, tick, m):
         if not self.p.lockstep and tick - self.last_sp_tick > self.timeout_ticks and tick > self.timeout_ticks:
             self.safe_ticks += 1
-            if self.safe_ticks == 1:
+            if not self.in_safe:
+                self.in_safe = True
                 self.get_logger().error(f"setpoints stale since tick {self.last_sp_tick}: safe state")
-                self.status("safe", since_tick=self.last_sp_tick)
+                self.status("safe", since_tick=self.last_sp_tick, at_tick=tick, safe_ticks=self.safe_ticks)
             self.pub(tick, safe_command(m.cvt_ratio))
             return
+        if self.in_safe:
+            self.in_safe = False
+            self.get_logger().warning(f"setpoints back at tick {tick}: leaving the safe state")
+            self.status("running", recovered_at_tick=tick, safe_ticks=self.safe_ticks)
         self.on_input(1, tick, m)
 
     def on_input(self, i, tick, sig):

@@ -10,9 +10,9 @@ Time:
   arrived, step, publish k+1 - deterministic and as fast as the graph allows.  A command
   that does not come within ``lockstep_timeout_s`` puts the plant into the safe command
   and ends the run with state ``failed``.
-- real time: a wall-clock loop at ``1 / control_period_s``; the newest command of the
-  previous tick is applied; a command older than ``heartbeat_timeout_s`` is replaced by
-  the safe command.
+- real time: a wall-clock loop at ``1 / control_period_s`` (started once the chain has
+  answered tick 0); the newest command of the previous tick is applied; a command older
+  than ``heartbeat_timeout_s`` is replaced by the safe command.
 
 At the end of the cycle the plant publishes ``status`` state ``done`` with the same
 results the batch runner computes (``flywheel_hybrid.model.sim.summarise``).
@@ -87,7 +87,7 @@ class PlantNode(GraphNode):
             if self.stop_requested:
                 return self.finish("stopped", k, wall0, miss, fw, periods)
             self.publish(k)
-            if p.lockstep:
+            if p.lockstep or k == 0:        # real time starts once the chain answered tick 0
                 deadline = time.monotonic() + p.lockstep_timeout_s
                 while (self.cmd is None or self.cmd[0] < k) and not self.stop_requested:
                     if time.monotonic() > deadline:
@@ -98,6 +98,7 @@ class PlantNode(GraphNode):
                                            reason=f"lockstep timeout at tick {k}")
                     spinner.once(0.05)
                 cmd = self.cmd[1] if self.cmd else safe_command(plant.i)
+                next_t = time.monotonic()
             else:
                 next_t += dt
                 while True:
