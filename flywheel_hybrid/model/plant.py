@@ -29,7 +29,6 @@ batch runner and the plant node call exactly these.
 from __future__ import annotations
 
 import math
-from math import trunc
 
 from flywheel_hybrid.model.engine import EngineMap
 from flywheel_hybrid.model.signals import ActuatorCommand, Measurement
@@ -355,38 +354,15 @@ class Driveline:
         j_w = self.j_w
         j_g = self._j_group[l1][l2]
         t_g = -t_pump + (t_e if l1 else t1) + (-i_f * t_fl if l2 else i_f * t2)
-        # variator efficiency eta(|T_p| of the last step, i0): CvtEfficiency / Table2D.__call__
-        # inlined (the same bilinear arithmetic), and the last result reused while its two
-        # inputs are exactly the same (about a third of the steps)
+        # variator efficiency eta(|T_p| of the last step, i0); the last result is reused while
+        # its two inputs are exactly the same (about a third of the steps)
         t_p0 = self.t_p
         if self._eta_lossless:
             eta = 1.0
         elif t_p0 == self._eta_key_t and i0 == self._eta_key_i:
             eta = self._eta_last
         else:
-            tab = self._eta_table
-            u = (abs(t_p0) - tab.x0) * tab.inv_dx
-            n1 = tab.nx1
-            if u <= 0.0:
-                ti, fu = 0, 0.0
-            elif u >= n1:
-                ti, fu = n1 - 1, 1.0
-            else:
-                ti = trunc(u)
-                fu = u - ti
-            v = (i0 - tab.y0) * tab.inv_dy
-            n1 = tab.ny1
-            if v <= 0.0:
-                tj, fv = 0, 0.0
-            elif v >= n1:
-                tj, fv = n1 - 1, 1.0
-            else:
-                tj = trunc(v)
-                fv = v - tj
-            z, dz = tab.z, tab.dz
-            ea = z[ti][tj] + fv * dz[ti][tj]
-            eb = z[ti + 1][tj] + fv * dz[ti + 1][tj]
-            eta = ea + fu * (eb - ea)
+            eta = self._eta_table(abs(t_p0), i0)
             self._eta_key_t, self._eta_key_i, self._eta_last = t_p0, i0, eta
         if l3:
             k = fd / i0                      # w_p = k w_w
