@@ -239,7 +239,8 @@ def main_launch(args) -> int:
                   f" recorder missing messages: {r['recorder_missing']}; shm segments left: {r['shm_segments_left']}")
         if timing:
             for dl, t in timing.items():
-                print(f"{dl}: timing " + ", ".join(f"{k} {v:.3f}" for k, v in t.items()))
+                print(f"{dl}: timing " + ", ".join(f"{k} {v:.3f}" if isinstance(v, float) else f"{k} {v}"
+                                                   for k, v in t.items()))
     if args.json:
         report.write_json(args.json, doc)
         print(f"wrote {args.json}")

@@ -42,6 +42,7 @@ class PlantNode(GraphNode):
         self.contract_sub(contract.ACTUATOR_COMMAND, self.on_command, self.check_command)
         self.safe_ticks = 0
         self.late_ticks = 0
+        self.missed_ticks: list[int] = []
 
     def check_command(self, c):
         p = self.p
@@ -115,9 +116,11 @@ class PlantNode(GraphNode):
                 elif self.cmd is not None and k - self.cmd[0] <= timeout_ticks:
                     cmd = self.cmd[1]
                     self.late_ticks += 1
+                    self._note_miss(k)
                 else:
                     cmd = safe_command(plant.i)
                     self.safe_ticks += 1
+                    self._note_miss(k)
             m_speed = plant.w_w * plant.r
             if abs(m_speed - self.cycle.speed(plant.t)) > tol:
                 miss += 1
@@ -128,6 +131,10 @@ class PlantNode(GraphNode):
                 fw[1] = plant.w_f
         return self.finish("done", self.n, wall0, miss, fw, periods)
 
+    def _note_miss(self, k: int) -> None:
+        if len(self.missed_ticks) < 50:
+            self.missed_ticks.append(k)
+
     def finish(self, state, ticks, wall0, miss, fw, periods, reason=None) -> int:
         wall = time.monotonic() - wall0
         res = summarise(self.p, self.cycle, self.plant, miss * self.dt, tuple(fw))
@@ -136,7 +143,7 @@ class PlantNode(GraphNode):
             jit = sorted(abs(x - self.dt) * 1e3 for x in periods)
             timing = {"period_jitter_p99_ms": jit[int(0.99 * (len(jit) - 1))],
                       "period_jitter_max_ms": jit[-1], "late_command_ticks": self.late_ticks,
-                      "safe_command_ticks": self.safe_ticks}
+                      "safe_command_ticks": self.safe_ticks, "first_missed_ticks": self.missed_ticks}
         self.status(state, flush=True, ticks=ticks, wall_s=wall, sim_s=ticks * self.dt, results=res,
                     timing=timing, reason=reason)
         # stay up (answering nothing) until the launcher ends the graph
