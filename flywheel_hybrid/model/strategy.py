@@ -93,18 +93,9 @@ class SteeringManagement:
 
     def eq10_step(self, w_p: float, p_wd: float, engine_coupled: bool, dt_s: float) -> float:
         """One Heun step of eq. (10) from ``w_p`` over ``dt_s``: the next w_p,d [rad/s]."""
-        # eq10_rhs() inlined for both stages (hot path); the arithmetic is eq10_rhs's
-        if engine_coupled:
-            j = self._j_coupled
-            gamma = self._gamma
-            k1 = (gamma(w_p) - p_wd / (w_p if w_p > 1.0 else 1.0)) / j
-            w2 = w_p + dt_s * k1
-            k2 = (gamma(w2) - p_wd / (w2 if w2 > 1.0 else 1.0)) / j
-        else:
-            j = self._j_free
-            k1 = (0.0 - p_wd / (w_p if w_p > 1.0 else 1.0)) / j
-            w2 = w_p + dt_s * k1
-            k2 = (0.0 - p_wd / (w2 if w2 > 1.0 else 1.0)) / j
+        j = self._j_coupled if engine_coupled else self._j_free
+        k1 = self.eq10_rhs(w_p, p_wd, engine_coupled, j)
+        k2 = self.eq10_rhs(w_p + dt_s * k1, p_wd, engine_coupled, j)
         return w_p + 0.5 * dt_s * (k1 + k2)
 
     # ------------------------------------------------------------------ step
