@@ -265,6 +265,7 @@ def test_colcon_build_installs_where_ros2_run_looks(tmp_path):
     for f in ("package.xml", "config/driveline.yaml", "config/engine_map.yaml", "config/cvt_efficiency.yaml",
               "launch/flywheel_hybrid.launch.py", "msg_defs/contract.yaml"):
         assert (share / "flywheel_hybrid" / f).is_file(), f
-    r = subprocess.run(["colcon", "list"], cwd=root, capture_output=True, text=True,
+    r = subprocess.run(["colcon", "--log-base", str(tmp_path / "log"), "list", "--base-paths", root],
+                       cwd=tmp_path, capture_output=True, text=True,
                        env=dict(os.environ, PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ["PATH"]))
     assert "(ros.ament_python)" in r.stdout, r.stdout
