@@ -4,11 +4,11 @@ Nodes stay thin: a node declares the parameter schema (``flywheel_hybrid.params`
 descriptors (unit, range, source; read-only), builds the ROS-free core object from the
 validated set, wires the contract topics, converts arrays <-> signals, and steps the core.
 
-Spinning: the graph is event driven (each node answers its inputs of a tick).  The
-``SingleThreadedExecutor`` caps a 5-hop lockstep chain of Python processes near
-350 ticks/s on 2 cores; ``rclpy.experimental.EventsExecutor`` (or, where that is missing, a
-wait set that takes messages directly, the pattern of ``rclpy.wait_for_message``) reaches
-about 1000, so :class:`Spinner` uses those, and the plain executor only as a last resort.
+Spinning: the graph is event driven (each node answers its inputs of a tick).  On a 5-hop
+lockstep chain of Python processes ``rclpy.experimental.EventsExecutor`` (or, where that is
+missing, a wait set that takes messages directly, the pattern of
+``rclpy.wait_for_message``) was much faster than ``SingleThreadedExecutor`` in development
+trials, so :class:`Spinner` uses those, and the plain executor only as a last resort.
 """
 from __future__ import annotations
 
@@ -30,9 +30,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from flywheel_hybrid import contract
 from flywheel_hybrid.params import SCHEMA, ParameterError, Params, load_params
 
-try:   # rclpy's events executor: about 3x the callback rate of SingleThreadedExecutor here;
-    # only ever driven through spin_once(timeout) (spin() without a timeout busy-loops in
-    # rclpy 9.1)
+try:   # rclpy's events executor, only ever driven through spin_once(timeout) (spin()
+    # without a timeout busy-loops in rclpy 9.1)
     from rclpy.experimental import EventsExecutor as _EventsExecutor
 except ImportError:  # pragma: no cover - depends on the rclpy build
     _EventsExecutor = None
