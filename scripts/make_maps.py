@@ -17,7 +17,7 @@ Sciarretta, *Vehicle Propulsion Systems*, ch. 3): fuel power
 - ``k_enrich(x) = 1 + 4 max(0, x - 0.8)^2`` (full-load enrichment),
 - ``T_max(w) = 142 - 3.0e-4 (w - 420)^2`` Nm (80 kW at 620 rad/s).
 
-Its minimum BSFC (about 245 g/kWh) and an optimal line at 70-85 % of full load match the
+Its minimum BSFC along Gamma (242 g/kWh, unscaled) and an optimal line at 70-85 % of full load match the
 published shape of the ADVISOR FC_SI95 map (REFERENCE.md sec. 2).
 
 CVT (metal pushbelt; assumed shape, REFERENCE.md sec. 2): ``eta(T_p, i) = 0.93 -
