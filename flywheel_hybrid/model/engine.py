@@ -102,15 +102,12 @@ class EngineMap:
         sp = np.linspace(fz.x0, fz.x0 + (fz.nx - 1) / fz.inv_dx, fz.nx)
         tg = np.linspace(fz.y0, fz.y0 + (fz.ny - 1) / fz.inv_dy, fz.ny)
         ztab = np.array(fz.z)
-        w_opt, t_opt = [], []
-        for pw in np.linspace(2000.0, 0.9 * pmax, 200):
-            tq = pw / ws
-            fuel = _bilinear(sp, tg, ztab, ws, tq)
-            fuel[tq > tmax] = np.inf
-            k = int(np.argmin(fuel))
-            w_opt.append(ws[k])
-            t_opt.append(tq[k])
-        w_opt, t_opt = np.array(w_opt), np.array(t_opt)
+        # every power (rows) at every speed (columns) at once
+        tq = np.linspace(2000.0, 0.9 * pmax, 200)[:, None] / ws[None, :]
+        fuel = _bilinear(sp, tg, ztab, np.broadcast_to(ws, tq.shape), tq)
+        fuel[tq > tmax[None, :]] = np.inf
+        k = np.argmin(fuel, axis=1)
+        w_opt, t_opt = ws[k], tq[np.arange(len(k)), k]
         coef = np.polyfit(w_opt, t_opt, 3)
         grid = np.linspace(w_opt.min(), w_opt.max(), 281)
         gamma = np.minimum(np.polyval(coef, grid), 0.95 * np.array([self.full_load(x) for x in grid]))
