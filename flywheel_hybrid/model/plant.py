@@ -134,13 +134,9 @@ class Driveline:
         self._cutoff_speed = p.engine_cutoff_min_speed_rad_s
         self._pump = p.cvt_pump_torque_nm
         self._drag = p.clutch_drag_torque_nm
-        self._eta_lossless = self.cvt_eta.lossless
-        self._eta_table = self.cvt_eta._t               # looked up inline in step()
         self._full_load = self.engine.full_load.__call__
         self._friction_tq = self.engine.friction.__call__
-        # EngineMap.fuel_g_s() is inlined in step(): its map look-up and idle-fuel floor
-        self._fuel_map = self.engine._fuel.__call__
-        self._idle_fuel = self.engine.idle_fuel_g_s
+        self._fuel_g_s = self.engine.fuel_g_s
         # inertia of the primary group for each (C1 locked, C2 locked), indexed [l1][l2]
         i_f = self.i_f
         self._j_group = tuple(tuple(self.j_p0 + (self.j_e if a else 0.0) + (self.j_f * i_f * i_f if b else 0.0)
@@ -187,11 +183,7 @@ class Driveline:
 
     # ------------------------------------------------------------------ helpers
     def _group_inertia(self) -> float:
-        j = self.j_p0
-        if self.l1:
-            j += self.j_e
-        if self.l2:
-            j += self.j_f * self.i_f * self.i_f
+        j = self._j_group[self.l1][self.l2]
         if self.l3:
             k = self.i / self.fd
             j += self.j_w * k * k
@@ -304,17 +296,13 @@ class Driveline:
             if tq > 0.0:
                 t_max = self._full_load(w_e0)
                 t_e = t_max if t_max < tq else tq            # min(tq, full load)
-                fuel_rate = self._fuel_map(w_e0, t_e)            # EngineMap.fuel_g_s
-                if not fuel_rate > self._idle_fuel:
-                    fuel_rate = self._idle_fuel
+                fuel_rate = self._fuel_g_s(w_e0, t_e)
             elif self._fuel_cutoff and tq < 0.0 and w_e0 >= self._cutoff_speed:
                 t_e = -self._friction_tq(w_e0)
                 fuel_rate = 0.0
             else:
                 t_e = 0.0
-                fuel_rate = self._fuel_map(w_e0, 0.0)            # EngineMap.fuel_g_s
-                if not fuel_rate > self._idle_fuel:
-                    fuel_rate = self._idle_fuel
+                fuel_rate = self._fuel_g_s(w_e0, 0.0)
         else:
             t_e = -self._friction_tq(w_e0) if (l1 and w_e0 > 0.0) else 0.0
             fuel_rate = 0.0
@@ -329,22 +317,9 @@ class Driveline:
         s1 = w_e0 - w_p0
         s2 = w_f0 - i_f * w_p0
         s3 = i0 * w_p0 - fd * w_w0
-        # clutch friction torques: _friction() inlined (see there for the rule)
-        if l1:
-            t1 = 0.0
-        else:
-            t = cap1 if cap1 > 0.0 else (drag if (engine_on or w_e0 > 0.0) else 0.0)
-            t1 = 0.0 if t == 0.0 else (t if s1 > 0.05 else (-t if s1 < -0.05 else t * s1 / 0.05))
-        if l2 or not hybrid:
-            t2 = 0.0
-        else:
-            t = cap2 if cap2 > 0.0 else drag
-            t2 = 0.0 if t == 0.0 else (t if s2 > 0.05 else (-t if s2 < -0.05 else t * s2 / 0.05))
-        if l3:
-            t3 = 0.0
-        else:
-            t = cap3 if cap3 > 0.0 else drag
-            t3 = 0.0 if t == 0.0 else (t if s3 > 0.05 else (-t if s3 < -0.05 else t * s3 / 0.05))
+        t1 = 0.0 if l1 else _friction(s1, cap1, drag, engine_on or w_e0 > 0.0)
+        t2 = 0.0 if (l2 or not hybrid) else _friction(s2, cap2, drag, True)
+        t3 = 0.0 if l3 else _friction(s3, cap3, drag, True)
         self.s_prev = (s1, s2, s3)
         # -------- road load and brake, eq. (3)
         t_aero = self.c_aero * w_w0 * w_w0
@@ -357,12 +332,10 @@ class Driveline:
         # variator efficiency eta(|T_p| of the last step, i0); the last result is reused while
         # its two inputs are exactly the same (about a third of the steps)
         t_p0 = self.t_p
-        if self._eta_lossless:
-            eta = 1.0
-        elif t_p0 == self._eta_key_t and i0 == self._eta_key_i:
+        if t_p0 == self._eta_key_t and i0 == self._eta_key_i:
             eta = self._eta_last
         else:
-            eta = self._eta_table(abs(t_p0), i0)
+            eta = self.cvt_eta(t_p0, i0)
             self._eta_key_t, self._eta_key_i, self._eta_last = t_p0, i0, eta
         if l3:
             k = fd / i0                      # w_p = k w_w
