@@ -41,7 +41,7 @@ def bench_batch(repeats: int = 7) -> dict:
 
 
 def bench_graph(realtime_cycle: str, record_dir: str) -> dict:
-    from flywheel_hybrid.launcher import run_graph
+    from flywheel_hybrid.launcher import graph_summary, run_graph, run_timing
     from flywheel_hybrid.params import default_config_files
 
     files = default_config_files()
@@ -49,23 +49,14 @@ def bench_graph(realtime_cycle: str, record_dir: str) -> dict:
     base = 10 + os.getpid() % 80
     for n, dl in enumerate(("hybrid", "direct")):
         g = run_graph(dl, "ece15", False, files, {}, record_dir, base + n, 900.0)
-        pl = g["plant"] or {}
-        wall = pl.get("wall_s")
-        out[f"lockstep_ece15_{dl}"] = {"outcome": g["outcome"], "ticks": pl.get("ticks"), "wall_s": wall,
-                                       "realtime_factor": (pl.get("sim_s", 0) / wall) if wall else None,
-                                       "fuel_g": (pl.get("results") or {}).get("fuel_g"),
-                                       "recorder_missing": (g.get("recording") or {}).get("missing_total")}
+        r = graph_summary({dl: g})["runs"][dl]
+        keep = ("outcome", "ticks", "wall_s", "realtime_factor", "recorder_missing")
+        out[f"lockstep_ece15_{dl}"] = {k: r[k] for k in keep}
+        out[f"lockstep_ece15_{dl}"]["fuel_g"] = ((g["plant"] or {}).get("results") or {}).get("fuel_g")
     g = run_graph("hybrid", realtime_cycle, True, files, {}, record_dir, base + 2, 900.0)
     pl = g["plant"] or {}
-    lat = (g.get("recording") or {}).get("pedal_to_setpoint_latency_ms") or {}
-    out[f"realtime_{realtime_cycle}_hybrid"] = {
-        "outcome": g["outcome"], "ticks": pl.get("ticks"), "wall_s": pl.get("wall_s"),
-        "period_jitter_p99_ms": (pl.get("timing") or {}).get("period_jitter_p99_ms"),
-        "period_jitter_max_ms": (pl.get("timing") or {}).get("period_jitter_max_ms"),
-        "late_command_ticks": (pl.get("timing") or {}).get("late_command_ticks"),
-        "safe_command_ticks": (pl.get("timing") or {}).get("safe_command_ticks"),
-        "pedal_to_setpoint_latency_p50_ms": lat.get("p50"),
-        "pedal_to_setpoint_latency_p99_ms": lat.get("p99")}
+    out[f"realtime_{realtime_cycle}_hybrid"] = dict({"outcome": g["outcome"], "ticks": pl.get("ticks"),
+                                                     "wall_s": pl.get("wall_s")}, **run_timing(g))
     return out
 
 

@@ -196,19 +196,11 @@ def main_launch(args) -> int:
     p = load_from_args(args)
     params = p.to_dict()
     params.pop("driveline", None)
-    graph_doc = _graph_doc(graphs)
+    graph_doc = graph_summary(graphs)
     extra = {"graph": graph_doc, "mode": "realtime" if args.realtime else "lockstep",
              "recording": {dl: (g["recording"] or {}).get("mcap") for dl, g in graphs.items()},
              "recording_summary": {dl: g["recording"] for dl, g in graphs.items()}}
-    timing = {}
-    for dl, g in graphs.items():
-        t = dict((g.get("plant") or {}).get("timing") or {})
-        lat = ((g.get("recording") or {}).get("pedal_to_setpoint_latency_ms") or {})
-        if lat:
-            t["pedal_to_setpoint_latency_p99_ms"] = lat["p99"]
-            t["pedal_to_setpoint_latency_p50_ms"] = lat["p50"]
-        if t:
-            timing[dl] = t
+    timing = {dl: t for dl, t in ((dl, run_timing(g)) for dl, g in graphs.items()) if t}
     if timing:
         extra["timing"] = timing[next(iter(timing))] if len(timing) == 1 else {"runs": timing}
         if len(timing) > 1:
@@ -247,12 +239,24 @@ def main_launch(args) -> int:
     return 0 if ok else 1
 
 
+def run_timing(g: dict) -> dict:
+    """Timing of one graph run: the plant's period figures and the recorder's pedal-to-setpoint
+    latency (empty for a lockstep run without latency data)."""
+    t = dict((g.get("plant") or {}).get("timing") or {})
+    lat = (g.get("recording") or {}).get("pedal_to_setpoint_latency_ms") or {}
+    if lat:
+        t["pedal_to_setpoint_latency_p99_ms"] = lat["p99"]
+        t["pedal_to_setpoint_latency_p50_ms"] = lat["p50"]
+    return t
+
+
 def _rel(a: float, b: float) -> float:
     """|a - b| / b, or |a - b| where b is 0 (a cycle the flywheel covers alone)."""
     return abs(a - b) / b if b > 0.0 else abs(a - b)
 
 
-def _graph_doc(graphs: dict) -> dict:
+def graph_summary(graphs: dict) -> dict:
+    """Aggregate and per-driveline summary (nodes, ticks, wall and sim time, speed) of graph runs."""
     runs = {}
     nodes = []
     for dl, g in graphs.items():

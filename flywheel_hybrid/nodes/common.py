@@ -140,6 +140,13 @@ class GraphNode(Node):
 
         return self.create_subscription(Float64MultiArray, topic.name, cb, control_qos())
 
+    def check_ratio(self, sig) -> str | None:
+        """Refusal reason when a signal's ``cvt_ratio`` lies outside the CVT's ratio range."""
+        p = self.p
+        if not p.cvt_ratio_min <= sig.cvt_ratio <= p.cvt_ratio_max:
+            return f"cvt_ratio {sig.cvt_ratio} outside [{p.cvt_ratio_min}, {p.cvt_ratio_max}]"
+        return None
+
     def refuse(self, topic: str, reason: str) -> None:
         """Count and report a refused input."""
         self.refused[topic] += 1

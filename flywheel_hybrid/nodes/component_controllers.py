@@ -23,14 +23,8 @@ class ControllersNode(GraphNode):
         self.timeout_ticks = max(1, int(round(self.p.heartbeat_timeout_s / self.dt)))
         self.safe_ticks = 0
         self.in_safe = False
-        self.contract_sub(contract.SETPOINTS, lambda k, s: self.on_input(0, k, s), self.check_setpoints)
+        self.contract_sub(contract.SETPOINTS, lambda k, s: self.on_input(0, k, s), self.check_ratio)
         self.contract_sub(contract.MEASUREMENT, self.on_measurement)
-
-    def check_setpoints(self, sp):
-        p = self.p
-        if not p.cvt_ratio_min <= sp.cvt_ratio <= p.cvt_ratio_max:
-            return f"cvt_ratio {sp.cvt_ratio} outside [{p.cvt_ratio_min}, {p.cvt_ratio_max}]"
-        return None
 
     def on_measurement(self, tick, m):
         if not self.p.lockstep and tick - self.last_sp_tick > self.timeout_ticks and tick > self.timeout_ticks:

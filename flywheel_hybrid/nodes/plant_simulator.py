@@ -39,16 +39,10 @@ class PlantNode(GraphNode):
         self.pub = self.contract_pub(contract.MEASUREMENT)
         self.clock_pub = self.create_publisher(Clock, contract.CLOCK.name, 10)
         self.cmd = None           # (tick, ActuatorCommand) newest valid command
-        self.contract_sub(contract.ACTUATOR_COMMAND, self.on_command, self.check_command)
+        self.contract_sub(contract.ACTUATOR_COMMAND, self.on_command, self.check_ratio)
         self.safe_ticks = 0
         self.late_ticks = 0
         self.missed_ticks: list[int] = []
-
-    def check_command(self, c):
-        p = self.p
-        if not p.cvt_ratio_min <= c.cvt_ratio <= p.cvt_ratio_max:
-            return f"cvt_ratio {c.cvt_ratio} outside [{p.cvt_ratio_min}, {p.cvt_ratio_max}]"
-        return None
 
     def on_command(self, tick, c):
         if self.cmd is None or tick >= self.cmd[0]:
