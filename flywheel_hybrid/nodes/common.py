@@ -5,10 +5,12 @@ descriptors (unit, range, source; read-only), builds the ROS-free core object fr
 validated set, wires the contract topics, converts arrays <-> signals, and steps the core.
 
 Spinning: the graph is event driven (each node answers its inputs of a tick).  On a 5-hop
-lockstep chain of Python processes ``rclpy.experimental.EventsExecutor`` (or, where that is
-missing, a wait set that takes messages directly, the pattern of
+lockstep chain of Python processes a wait set that takes messages directly (the pattern of
 ``rclpy.wait_for_message``) was much faster than ``SingleThreadedExecutor`` in development
-trials, so :class:`Spinner` uses those, and the plain executor only as a last resort.
+trials, and its wait returns at its timeout, so a node sees SIGINT promptly (with
+``rclpy.experimental.EventsExecutor``, as fast, a node twice did not exit within 10 s of
+SIGINT in the test suite), so :class:`Spinner` uses the wait set, and the plain executor
+only where this rclpy build lacks it.
 """
 from __future__ import annotations
 
@@ -30,12 +32,7 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension, String
 from flywheel_hybrid import contract
 from flywheel_hybrid.params import SCHEMA, ParameterError, Params, load_params
 
-try:   # rclpy's events executor, only ever driven through spin_once(timeout) (spin()
-    # without a timeout busy-loops in rclpy 9.1)
-    from rclpy.experimental import EventsExecutor as _EventsExecutor
-except ImportError:  # pragma: no cover - depends on the rclpy build
-    _EventsExecutor = None
-try:   # else the wait-set interface rclpy itself uses in wait_for_message
+try:   # the wait-set interface rclpy itself uses in wait_for_message
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     _HAVE_WAITSET = hasattr(_rclpy, "WaitSet")
 except ImportError:  # pragma: no cover - depends on the rclpy build
@@ -184,10 +181,7 @@ class Spinner:
         self.node = node
         self.subs = list(node.subscriptions)
         self.executor = None
-        if _EventsExecutor is not None:
-            self.executor = _EventsExecutor(context=node.context)
-            self.executor.add_node(node)
-        elif _HAVE_WAITSET:
+        if _HAVE_WAITSET:
             self.ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, node.context.handle)
         else:
             from rclpy.executors import SingleThreadedExecutor
