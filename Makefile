@@ -3,16 +3,21 @@
 export ROS_AUTOMATIC_DISCOVERY_RANGE := LOCALHOST
 VENV   ?= .venv
 PY     := $(VENV)/bin/python
+# The venv's interpreter: the distribution's CPython when there is one (Debian builds it with
+# profile-guided optimisation; the batch benchmark runs about 20 % faster on it than on a
+# CPython built without --enable-optimizations, see README "Speed"), else python3 on PATH.
+# The ROS 2 wheels need CPython 3.10 .. 3.13.  Override with `make PYTHON=/path/to/python3`.
+PYTHON ?= $(firstword $(wildcard /usr/bin/python3) python3)
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 OUT    ?= out
 
-.PHONY: all main test colcon-test lint bench figures ablation clean
+.PHONY: all main test colcon-test lint bench figures ablation clean print-python
 
 all: main
 
 $(VENV)/.installed: requirements.txt setup.py package.xml
-	python3 -m venv $(VENV)
+	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install -q -U pip
 	$(PY) -m pip install -q -r requirements.txt
 	$(PY) -m pip install -q -e .
@@ -55,6 +60,9 @@ figures: $(VENV)/.installed
 
 ablation: $(VENV)/.installed
 	$(VENV)/bin/flywheel-hybrid ablation --cycle ece15 --markdown $(OUT)/ablation_ece15.md
+
+print-python:
+	@echo $(PYTHON)
 
 clean:
 	rm -rf $(OUT) build install log

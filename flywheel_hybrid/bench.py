@@ -4,7 +4,10 @@
     python -m flywheel_hybrid.bench graph --json out/bench_graph.json [--realtime-cycle ece15]
 
 ``batch``: median wall time of one full ECE-15 run (building the loop included) at the
-nodes' control period, for each driveline, and the real-time factor.
+nodes' control period, for each driveline, and the real-time factor.  The engine map's
+derived line is shared between runs with the same map (``EngineMap.shared``), so the median
+is a run of a sweep; the very first run of the process, which derives it, is reported too
+(``ece15_first_run_s``), as is the interpreter (the speed depends on how it was built).
 ``graph``: the distributed lockstep ECE-15 run for both drivelines (wall time, real-time
 factor), then a real-time run at 100 Hz (period jitter p99, pedal-to-setpoint latency p99).
 The ``graph`` part imports rclpy (through the launcher) only when it runs.
@@ -27,7 +30,8 @@ from flywheel_hybrid.params import load_params
 def bench_batch(repeats: int = 7) -> dict:
     cycle = load_cycle("ece15")
     out = {"control_period_s": load_params().control_period_s, "repeats": repeats,
-           "python": platform.python_version(), "cpu_count": os.cpu_count()}
+           "python": platform.python_version(), "python_executable": os.path.realpath(sys.executable),
+           "cpu_count": os.cpu_count()}
     for dl in ("hybrid", "direct"):
         p = load_params(overrides={"driveline": dl})
         times = []
@@ -35,6 +39,8 @@ def bench_batch(repeats: int = 7) -> dict:
             t = time.perf_counter()
             run(p, cycle, history=False)
             times.append(time.perf_counter() - t)
+        if dl == "hybrid":
+            out["ece15_first_run_s"] = times[0]
         out[f"ece15_{dl}_run_s"] = statistics.median(times)
     out["realtime_factor"] = cycle.duration_s / out["ece15_hybrid_run_s"]
     return out

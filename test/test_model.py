@@ -176,6 +176,32 @@ def test_eq10_online_step_matches_solve_ivp(p_wd, coupled):
     sol = solve_ivp(lambda t, y: [s.eq10_rhs(y[0], p_wd, coupled, j)], (0.0, n * dt), [w0],
                     rtol=1e-10, atol=1e-10)
     assert_allclose(w, sol.y[0, -1], rtol=1e-5)
+    # the step's written-out slopes are eq10_rhs exactly (Heun: mean of the two slopes)
+    k1 = s.eq10_rhs(w0, p_wd, coupled, j)
+    k2 = s.eq10_rhs(w0 + dt * k1, p_wd, coupled, j)
+    assert s.eq10_step(w0, p_wd, coupled, dt) == w0 + 0.5 * dt * (k1 + k2)
+
+
+def test_engine_map_shared_by_map_parameters_only():
+    from flywheel_hybrid.model import engine as engine_mod
+
+    a = EngineMap.shared(P)
+    assert EngineMap.shared(P.replace(vehicle_mass_kg=1500.0, flywheel_inertia_kg_m2=0.8)) is a
+    b = EngineMap.shared(P.replace(fuel_map_scale=1.1))
+    assert b is not a and b.fuel_g_s(300.0, 60.0) != a.fuel_g_s(300.0, 60.0)
+    # the cache key holds every parameter the map is built from: record what EngineMap reads
+
+    class Spy:
+        def __init__(self, p):
+            self.p, self.read = p, set()
+
+        def __getattr__(self, name):
+            self.read.add(name)
+            return getattr(self.p, name)
+
+    spy = Spy(P)
+    EngineMap(spy)
+    assert spy.read == set(engine_mod.MAP_PARAMETERS)
 
 
 def test_mode_table_is_the_seed_table():

@@ -47,15 +47,41 @@ class OptimalLine:
     min_bsfc_g_kwh: float
 
 
+#: the parameters an :class:`EngineMap` is built from (its cache key, :meth:`EngineMap.shared`)
+MAP_PARAMETERS = ("engine_map_speed_rad_s", "engine_map_torque_nm", "engine_map_fuel_g_s",
+                  "engine_full_load_torque_nm", "engine_friction_torque_nm", "fuel_map_scale",
+                  "engine_idle_fuel_g_s", "engine_best_range_bsfc_tolerance")
+_SHARED: dict = {}
+_SHARED_MAX = 16
+
+
 class EngineMap:
     """Fuel rate, full load and friction of the engine, plus the derived Gamma.
+
+    An EngineMap is not changed after it is built, so one instance can serve any number of
+    runs with the same map: :meth:`shared` keeps the last few by their parameter values.
 
     Parameters
     ----------
     p : flywheel_hybrid.params.Params
-        Parameter set (engine_map_*, engine_full_load_torque_nm, engine_friction_torque_nm,
-        fuel_map_scale, engine_idle_fuel_g_s, engine_best_range_bsfc_tolerance).
+        Parameter set (:data:`MAP_PARAMETERS`).
     """
+
+    @classmethod
+    def shared(cls, p) -> "EngineMap":
+        """The map for ``p``, derived once per distinct set of :data:`MAP_PARAMETERS` values.
+
+        Deriving Gamma and the best range costs about 10 ms; a parameter sweep that leaves the
+        engine alone (flywheel size, ratios, strategy, cycles) pays it once.
+        """
+        key = tuple(tuple(v) if isinstance(v, (list, tuple)) else v
+                    for v in (getattr(p, k) for k in MAP_PARAMETERS))
+        engine = _SHARED.get(key)
+        if engine is None:
+            if len(_SHARED) >= _SHARED_MAX:
+                _SHARED.pop(next(iter(_SHARED)))
+            engine = _SHARED[key] = cls(p)
+        return engine
 
     def __init__(self, p):
         speeds = p.engine_map_speed_rad_s
@@ -63,6 +89,7 @@ class EngineMap:
         self._fuel = Table2D(speeds, p.engine_map_torque_nm, [scale * v for v in p.engine_map_fuel_g_s])
         self.full_load = Table1D(speeds, p.engine_full_load_torque_nm)
         self.friction = Table1D(speeds, p.engine_friction_torque_nm)
+        self._fuel_at = self._fuel.__call__       # bound once: cheaper than calling the table
         self.idle_fuel_g_s = p.engine_idle_fuel_g_s
         self.speed_min_rad_s = float(speeds[0])
         self.speed_max_rad_s = float(speeds[-1])
@@ -83,7 +110,7 @@ class EngineMap:
         torque_nm : float
             Brake torque, 0 .. full load [Nm].
         """
-        f = self._fuel(speed_rad_s, torque_nm)
+        f = self._fuel_at(speed_rad_s, torque_nm)
         return f if f > self.idle_fuel_g_s else self.idle_fuel_g_s
 
     def _derive_line(self, tol: float) -> OptimalLine:

@@ -35,6 +35,7 @@ from flywheel_hybrid.model.signals import ActuatorCommand, Measurement
 from flywheel_hybrid.model.tables import Table2D
 
 G_M_S2 = 9.81
+_FLOAT = (0.0, 1.0)        # bool -> contract float (a tuple index is cheaper than a conditional)
 
 BOOK_KEYS = (
     "fuel", "engine_loss", "engine_start", "engine_stop", "aero_drag", "rolling_resistance",
@@ -74,12 +75,18 @@ class CvtEfficiency:
     def __init__(self, p):
         self._t = Table2D(p.cvt_eff_torque_nm, p.cvt_eff_ratio, p.cvt_eff_table)
         self.lossless = p.cvt_lossless
+        #: ``at(|T_p|, i)``: the look-up on a torque that is already non-negative (bound
+        #: once, for the plant's step)
+        self.at = _unity if self.lossless else self._t.__call__
 
     def __call__(self, torque_nm: float, ratio: float) -> float:
         """Efficiency [-] at primary torque ``torque_nm`` [Nm] and ratio ``ratio`` [-]."""
-        if self.lossless:
-            return 1.0
-        return self._t(abs(torque_nm), ratio)
+        return self.at(abs(torque_nm), ratio)
+
+
+def _unity(torque_nm: float, ratio: float) -> float:
+    """Efficiency of the lossless variator (ablation switch ``cvt_lossless``)."""
+    return 1.0
 
 
 def flywheel_gear_ratio(p, engine: EngineMap) -> float:
@@ -137,6 +144,7 @@ class Driveline:
         self._full_load = self.engine.full_load.__call__
         self._friction_tq = self.engine.friction.__call__
         self._fuel_g_s = self.engine.fuel_g_s
+        self._eta_at = self.cvt_eta.at
         # inertia of the primary group for each (C1 locked, C2 locked), indexed [l1][l2]
         i_f = self.i_f
         self._j_group = tuple(tuple(self.j_p0 + (self.j_e if a else 0.0) + (self.j_f * i_f * i_f if b else 0.0)
@@ -167,6 +175,7 @@ class Driveline:
         self._eta_last = 1.0
         self.book = dict.fromkeys(BOOK_KEYS, 0.0)
         self.e_stored0 = self.stored_energy()
+        self._sample()
 
     def stored_energy(self) -> float:
         """Kinetic energy of vehicle, flywheel, engine and CVT primary [J]."""
@@ -174,12 +183,20 @@ class Driveline:
                       + self.j_e * self.w_e ** 2 + self.j_p0 * self.w_p ** 2)
 
     def measure(self) -> Measurement:
-        """What the driveline's sensors report now."""
+        """What the driveline's sensors report: the state after the last step (or reset).
+
+        The record is built once per step, at its end (:meth:`_sample`), so asking twice
+        costs nothing.  Code that sets state attributes by hand (tests) calls
+        :meth:`_sample` before measuring.
+        """
+        return self._m
+
+    def _sample(self) -> None:
+        """Take the sensor record of the present state (see :meth:`measure`)."""
         w_p, w_w, i = self.w_p, self.w_w, self.i
-        return Measurement(self.t, self.w_e, w_p, i * w_p, self.w_f, w_w, w_w * self.r, i,
-                           self.fuel_rate, self.fuel_g,
-                           1.0 if self.engine_on else 0.0, 1.0 if self.l1 else 0.0,
-                           1.0 if self.l2 else 0.0, 1.0 if self.l3 else 0.0)
+        self._m = Measurement(self.t, self.w_e, w_p, i * w_p, self.w_f, w_w, w_w * self.r, i,
+                              self.fuel_rate, self.fuel_g, _FLOAT[self.engine_on], _FLOAT[self.l1],
+                              _FLOAT[self.l2], _FLOAT[self.l3])
 
     # ------------------------------------------------------------------ helpers
     def _group_inertia(self) -> float:
@@ -317,7 +334,9 @@ class Driveline:
         s1 = w_e0 - w_p0
         s2 = w_f0 - i_f * w_p0
         s3 = i0 * w_p0 - fd * w_w0
-        t1 = 0.0 if l1 else _friction(s1, cap1, drag, engine_on or w_e0 > 0.0)
+        # (an open C1 with the engine stopped transmits nothing: no call for that common case)
+        t1 = 0.0 if (l1 or (cap1 <= 0.0 and not engine_on and w_e0 <= 0.0)) else \
+            _friction(s1, cap1, drag, engine_on or w_e0 > 0.0)
         t2 = 0.0 if (l2 or not hybrid) else _friction(s2, cap2, drag, True)
         t3 = 0.0 if l3 else _friction(s3, cap3, drag, True)
         self.s_prev = (s1, s2, s3)
@@ -335,7 +354,7 @@ class Driveline:
         if t_p0 == self._eta_key_t and i0 == self._eta_key_i:
             eta = self._eta_last
         else:
-            eta = self.cvt_eta(t_p0, i0)
+            eta = self._eta_at(abs(t_p0), i0)         # = self.cvt_eta(t_p0, i0)
             self._eta_key_t, self._eta_key_i, self._eta_last = t_p0, i0, eta
         if l3:
             k = fd / i0                      # w_p = k w_w
@@ -425,9 +444,13 @@ class Driveline:
         self.i = i1
         self.w_p, self.w_w, self.w_e, self.w_f = w_p1, w_w1, w_e1, w_f1
         self.fuel_rate = fuel_rate
+        fuel_g = self.fuel_g
         if fuel_rate:                        # (fuel_g starts at +0.0: skipping zeros is exact)
-            self.fuel_g += fuel_rate * dt_s
-        self.t += dt_s
+            self.fuel_g = fuel_g = fuel_g + fuel_rate * dt_s
+        self.t = t = self.t + dt_s
+        # the sensor record of the new state (what _sample() builds, from the locals)
+        self._m = Measurement(t, w_e1, w_p1, i1 * w_p1, w_f1, w_w1, w_w1 * self.r, i1, fuel_rate, fuel_g,
+                              _FLOAT[engine_on], _FLOAT[l1], _FLOAT[l2], _FLOAT[l3])
 
     # ------------------------------------------------------------------ books
     def books(self) -> dict[str, float]:

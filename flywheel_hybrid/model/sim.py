@@ -42,7 +42,7 @@ class Loop:
     controllers: ComponentControllers = field(init=False)
 
     def __post_init__(self):
-        self.engine = EngineMap(self.p)
+        self.engine = EngineMap.shared(self.p)
         self.plant = Driveline(self.p, self.engine)
         self.pedal_map = PedalMap(self.p)
         self.driver = Driver(self.p, self.cycle, self.pedal_map)

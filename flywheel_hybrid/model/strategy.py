@@ -65,6 +65,7 @@ class SteeringManagement:
         # and step() runs every control tick.  Each is formed with exactly the operations
         # (and operand order) step() used to form it, so the results do not change.
         self._gamma = self.engine.gamma.__call__   # bound: cheaper than calling the table
+        self._w_opt = self.engine.optimal_speed_for_power.__call__
         self._rmin = p.cvt_ratio_min
         self._rmax = p.cvt_ratio_max
         self._w_f_min = p.flywheel_min_speed_rad_s
@@ -92,10 +93,22 @@ class SteeringManagement:
         return (gamma - p_wd / w) / j
 
     def eq10_step(self, w_p: float, p_wd: float, engine_coupled: bool, dt_s: float) -> float:
-        """One Heun step of eq. (10) from ``w_p`` over ``dt_s``: the next w_p,d [rad/s]."""
-        j = self._j_coupled if engine_coupled else self._j_free
-        k1 = self.eq10_rhs(w_p, p_wd, engine_coupled, j)
-        k2 = self.eq10_rhs(w_p + dt_s * k1, p_wd, engine_coupled, j)
+        """One Heun step of eq. (10) from ``w_p`` over ``dt_s``: the next w_p,d [rad/s].
+
+        Both slopes are :meth:`eq10_rhs` written out (this runs every tick; the test
+        checks the step against ``solve_ivp`` on :meth:`eq10_rhs`).
+        """
+        if engine_coupled:
+            j = self._j_coupled
+            gamma = self._gamma
+            k1 = (gamma(w_p) - p_wd / (w_p if w_p > 1.0 else 1.0)) / j
+            w2 = w_p + dt_s * k1
+            k2 = (gamma(w2) - p_wd / (w2 if w2 > 1.0 else 1.0)) / j
+        else:
+            j = self._j_free
+            k1 = (0.0 - p_wd / (w_p if w_p > 1.0 else 1.0)) / j
+            w2 = w_p + dt_s * k1
+            k2 = (0.0 - p_wd / (w2 if w2 > 1.0 else 1.0)) / j
         return w_p + 0.5 * dt_s * (k1 + k2)
 
     # ------------------------------------------------------------------ step
@@ -211,7 +224,7 @@ class SteeringManagement:
         lo = lo if lo > self._direct_min else self._direct_min    # max(direct_min, w_s / rmax)
         power = d.power_w
         if power > 0.0:
-            w_pd = self.engine.optimal_speed_for_power(power)
+            w_pd = self._w_opt(power)
             w_pd = lo if w_pd < lo else w_pd
             t_e = power / (w_p if w_p > 1.0 else 1.0)
         else:
