@@ -12,7 +12,7 @@ export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 OUT    ?= out
 
-.PHONY: all main test colcon-test lint bench figures ablation clean print-python
+.PHONY: all main test colcon-test lint bench bench-batch studies figures ablation clean print-python
 
 all: main
 
@@ -50,9 +50,17 @@ colcon-test: $(VENV)/.installed
 lint: $(VENV)/.installed
 	$(VENV)/bin/flake8 --max-line-length 120 flywheel_hybrid test scripts launch
 
-bench: $(VENV)/.installed
-	$(PY) -m flywheel_hybrid.bench batch --json $(OUT)/bench_batch.json
+bench: bench-batch
 	$(PY) -m flywheel_hybrid.bench graph --json $(OUT)/bench_graph.json
+
+bench-batch: $(VENV)/.installed
+	$(PY) -m flywheel_hybrid.bench batch --json $(OUT)/bench_batch.json
+
+## design studies: every shipped cycle, and the control-period convergence on ECE-15
+studies: $(VENV)/.installed
+	mkdir -p $(OUT)
+	$(VENV)/bin/flywheel-hybrid cycles --markdown $(OUT)/cycles.md --json $(OUT)/cycles.json
+	$(VENV)/bin/flywheel-hybrid period --cycle ece15 --markdown $(OUT)/period_ece15.md --json $(OUT)/period_ece15.json
 
 figures: $(VENV)/.installed
 	$(VENV)/bin/flywheel-hybrid simulate --cycle ece15 --driveline both --plot docs/ece15_fig6.png \

@@ -11,6 +11,18 @@ is a run of a sweep; the very first run of the process, which derives it, is rep
 ``graph``: the distributed lockstep ECE-15 run for both drivelines (wall time, real-time
 factor), then a real-time run at 100 Hz (period jitter p99, pedal-to-setpoint latency p99).
 The ``graph`` part imports rclpy (through the launcher) only when it runs.
+
+Where the batch time goes (profiling aids that print numbers, for work on the core):
+
+    python -m flywheel_hybrid.bench opcodes [--driveline hybrid]
+    python -m flywheel_hybrid.bench interleave [--driveline hybrid]
+
+``opcodes``: bytecodes executed per control tick in each function of the model core, counted
+with an opcode trace over one ECE-15 run (deterministic; time per bytecode is not uniform).
+``interleave``: one ECE-15 run's component inputs are recorded, then the same steps are
+timed three ways: the live closed loop, the recorded inputs replayed tick by tick (all six
+components in turn, as in the loop) and replayed component by component; the last two do
+identical work, so their difference is what interleaving the components costs.
 """
 from __future__ import annotations
 
@@ -46,6 +58,115 @@ def bench_batch(repeats: int = 7) -> dict:
     return out
 
 
+def _loop(p, cycle):
+    from flywheel_hybrid.model.sim import Loop
+    return Loop(p, cycle)
+
+
+def bench_opcodes(driveline: str) -> dict:
+    from collections import Counter
+
+    from flywheel_hybrid.model.sim import n_ticks
+
+    p = load_params(overrides={"driveline": driveline})
+    cycle = load_cycle("ece15")
+    core = os.path.dirname(os.path.abspath(run.__code__.co_filename))
+    counts: Counter = Counter()
+
+    def tracer(frame, event, arg):
+        code = frame.f_code
+        if not (code.co_filename.startswith(core) or code.co_filename == "<string>"):
+            return None                  # (generated signal __init__ methods are "<string>")
+        frame.f_trace_opcodes = True
+        frame.f_trace_lines = False
+        key = f"{os.path.basename(code.co_filename)}:{code.co_name}"
+
+        def local(frame, event, arg):
+            if event == "opcode":
+                counts[key] += 1
+            return local
+        return local
+
+    sys.settrace(tracer)
+    try:
+        run(p, cycle, history=False)
+    finally:
+        sys.settrace(None)
+    ticks = n_ticks(cycle, p.control_period_s)
+    per_tick = {k: round(v / ticks, 1) for k, v in counts.most_common() if v / ticks >= 0.05}
+    return {"driveline": driveline, "ticks": ticks, "bytecodes_per_tick": round(sum(counts.values()) / ticks, 1),
+            "by_function": per_tick}
+
+
+def bench_interleave(driveline: str, repeats: int) -> dict:
+    from flywheel_hybrid.model.sim import n_ticks
+
+    p = load_params(overrides={"driveline": driveline})
+    cycle = load_cycle("ece15")
+    dt = p.control_period_s
+    lp = _loop(p, cycle)
+    rec = []
+    for _ in range(n_ticks(cycle, dt)):
+        m = lp.plant.measure()
+        ped = lp.driver.step(m.t_s, m.vehicle_speed_m_s)
+        dem = lp.pedal_map.step(ped, m.vehicle_speed_m_s)
+        sp = lp.steering.step(dem, m, dt)
+        cmd = lp.controllers.step(sp, m, dt)
+        lp.plant.step(cmd, dt)
+        rec.append((m, ped, dem, sp, cmd))
+
+    def steps():
+        lq = _loop(p, cycle)
+        return (lq.plant.measure, lq.driver.step, lq.pedal_map.step, lq.steering.step, lq.controllers.step,
+                lq.plant.step)
+
+    def live():
+        ms, ds, pm, ss, cs, ps = steps()
+        for _ in rec:
+            m = ms()
+            v = m.vehicle_speed_m_s
+            ped = ds(m.t_s, v)
+            dem = pm(ped, v)
+            sp = ss(dem, m, dt)
+            ps(cs(sp, m, dt), dt)
+
+    def interleaved():
+        ms, ds, pm, ss, cs, ps = steps()
+        for m, ped, dem, sp, cmd in rec:
+            ms()
+            ds(m.t_s, m.vehicle_speed_m_s)
+            pm(ped, m.vehicle_speed_m_s)
+            ss(dem, m, dt)
+            cs(sp, m, dt)
+            ps(cmd, dt)
+
+    def separate():
+        ms, ds, pm, ss, cs, ps = steps()
+        for m, ped, dem, sp, cmd in rec:
+            ds(m.t_s, m.vehicle_speed_m_s)
+        for m, ped, dem, sp, cmd in rec:
+            pm(ped, m.vehicle_speed_m_s)
+        for m, ped, dem, sp, cmd in rec:
+            ss(dem, m, dt)
+        for m, ped, dem, sp, cmd in rec:
+            cs(sp, m, dt)
+        for m, ped, dem, sp, cmd in rec:
+            ms()
+            ps(cmd, dt)
+
+    out = {"driveline": driveline, "repeats": repeats, "python": platform.python_version()}
+    for name, f in (("live_loop_s", live), ("replay_interleaved_s", interleaved),
+                    ("replay_component_by_component_s", separate)):
+        times = []
+        for _ in range(repeats):
+            t = time.perf_counter()
+            f()
+            times.append(time.perf_counter() - t)
+        out[name] = min(times)
+    out["interleaving_cost_fraction"] = out["replay_interleaved_s"] / out["replay_component_by_component_s"] - 1.0
+    return out
+
+
 def bench_graph(realtime_cycle: str, record_dir: str) -> dict:
     from flywheel_hybrid.launcher import graph_summary, run_graph, run_timing
     from flywheel_hybrid.params import default_config_files
@@ -69,13 +190,22 @@ def bench_graph(realtime_cycle: str, record_dir: str) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python -m flywheel_hybrid.bench", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=("batch", "graph"))
+    ap.add_argument("what", choices=("batch", "graph", "opcodes", "interleave"))
+    ap.add_argument("--driveline", choices=("hybrid", "direct"), default="hybrid",
+                    help="opcodes / interleave: which driveline")
     ap.add_argument("--json", help="write the numbers here")
     ap.add_argument("--repeats", type=int, default=7)
     ap.add_argument("--realtime-cycle", default="ece15")
     ap.add_argument("--record-dir", default=os.path.join("out", "bench_recordings"))
     a = ap.parse_args(argv)
-    res = bench_batch(a.repeats) if a.what == "batch" else bench_graph(a.realtime_cycle, a.record_dir)
+    if a.what == "batch":
+        res = bench_batch(a.repeats)
+    elif a.what == "graph":
+        res = bench_graph(a.realtime_cycle, a.record_dir)
+    elif a.what == "opcodes":
+        res = bench_opcodes(a.driveline)
+    else:
+        res = bench_interleave(a.driveline, a.repeats)
     print(json.dumps(res, indent=2))
     if a.json:
         os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)

@@ -1,4 +1,5 @@
-"""``flywheel-hybrid`` command line: simulate (batch), launch (distributed graph), calibrate, ablation."""
+"""``flywheel-hybrid`` command line: simulate (batch), launch (distributed graph), calibrate, ablation,
+and the design studies cycles and period."""
 from __future__ import annotations
 
 import argparse
@@ -71,6 +72,16 @@ def cmd_ablation(args) -> int:
     return main_ablation(args)
 
 
+def cmd_cycles(args) -> int:
+    from flywheel_hybrid.studies import main_cycles
+    return main_cycles(args)
+
+
+def cmd_period(args) -> int:
+    from flywheel_hybrid.studies import main_period
+    return main_period(args)
+
+
 def build_parser() -> argparse.ArgumentParser:
     ap = argparse.ArgumentParser(prog="flywheel-hybrid", description=__doc__)
     sub = ap.add_subparsers(dest="command", required=True)
@@ -98,6 +109,17 @@ def build_parser() -> argparse.ArgumentParser:
     _common(ab)
     ab.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
     ab.set_defaults(func=cmd_ablation)
+    cy = sub.add_parser("cycles", help="both drivelines on every shipped cycle (or --cycles ...), one table")
+    _common(cy)
+    cy.add_argument("--cycles", nargs="+", metavar="CYCLE", help="cycle names or CSV paths (default: all shipped)")
+    cy.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
+    cy.set_defaults(func=cmd_cycles)
+    pe = sub.add_parser("period", help="both drivelines at several control periods: convergence and wall time")
+    _common(pe)
+    pe.add_argument("--periods", nargs="+", type=float, default=[0.005, 0.01, 0.02, 0.04], metavar="S",
+                    help="control periods [s] (default 0.005 0.01 0.02 0.04)")
+    pe.add_argument("--markdown", metavar="OUT.md", help="also write the table as Markdown")
+    pe.set_defaults(func=cmd_period)
     return ap
 
 

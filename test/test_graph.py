@@ -72,7 +72,7 @@ def test_lockstep_graph_equals_batch_and_records(short_cycle, tmp_path, drivelin
             last_meas = list(m.ros_msg.data)
     for t in contract.CONTROL_TOPICS:
         assert seen["/" + t.name] == ticks
-    assert seen["/clock"] >= 0.99 * ticks      # /clock is volatile: the first ticks may precede matching
+    assert seen["/clock"] == ticks             # volatile, so the plant waits for the recorder's match
     assert last_meas[0] == ticks - 1
     lines = open(recd["csv"]).read().splitlines()
     assert len(lines) == ticks + 1 and lines[0].startswith("tick,t_s,")
@@ -123,7 +123,7 @@ class Probe:
 
 def _params(driveline, cycle, rec, lockstep, **extra):
     d = dict(OVERRIDES, driveline=driveline, cycle=cycle, lockstep=lockstep, plant_wait_for_subscribers=5,
-             record_dir=str(rec))
+             plant_wait_for_clock_subscribers=1, record_dir=str(rec))
     d.update(extra)
     return d
 
@@ -218,7 +218,9 @@ def test_realtime_node_death_controllers_go_safe(short_cycle, tmp_path):
         assert probe.spin_until(lambda: probe.tick >= 500, 60.0)           # 5 s into the run, driving
         killed_at = probe.tick
         graph.procs["steering_management"].send_signal(signal.SIGKILL)
-        assert probe.spin_until(lambda: "safe" in probe.status.get("component_controllers", {}), 10.0)
+        # the safe status of *this* death (a stall earlier in the run may have had its own)
+        assert probe.spin_until(lambda: probe.status.get("component_controllers", {}).get("safe", {})
+                                .get("at_tick", -1) >= killed_at, 10.0)
         safe = probe.status["component_controllers"]["safe"]
         assert probe.spin_until(lambda: "done" in probe.status.get("plant_simulator", {}), 60.0)
     finally:

@@ -247,6 +247,44 @@ def test_halving_the_time_step(driveline):
     assert abs(b["fuel_g"] - a["fuel_g"]) / a["fuel_g"] < 0.005
 
 
+@pytest.mark.parametrize("driveline", ["hybrid", "direct"])
+def test_doubling_the_time_step_keeps_the_behaviour(driveline):
+    """A coarser period must not change what the driveline does (regression: with the lock
+    checked a step late, C1 chased its synchronisation at 20 ms and the flywheel ran empty)."""
+    a = run(P.replace(driveline=driveline), "ece15", history=False)
+    b = run(P.replace(driveline=driveline, control_period_s=0.02), "ece15", history=False)
+    assert abs(b["fuel_g"] - a["fuel_g"]) / a["fuel_g"] < 0.005
+    assert b["engine_starts"] == a["engine_starts"] and b["trace_miss_s"] == 0.0
+    if driveline == "hybrid":
+        assert b["flywheel_speed_min_rad_s"] > P.flywheel_min_speed_rad_s - 10.0
+
+
+@pytest.mark.parametrize("dt", [0.001, 0.01, 0.04])
+def test_clutch_locks_at_the_end_of_the_step_its_slip_crosses_zero(dt):
+    """C1 engaging the running engine onto the flywheel-tied primary locks in the step whose
+    slip changes sign, however long the step, and the snap's loss closes the books."""
+    p = P
+    d = Driveline(p)
+    d.l2 = True
+    d.w_p = d.w_f / d.i_f
+    d.engine_on = True
+    d.w_e = d.w_p - 1.5                      # synchronised to within the steering's 2 rad/s
+    d.e_stored0 = d.stored_energy()
+    cap = p.clutch_engage_torque_nm
+    cmd = ActuatorCommand(1.0, 0.0, p.cvt_ratio_min, cap, p.clutch_max_torque_nm, 0.0, 0.0)
+    n = 0
+    while not d.l1 and n < 1000:
+        d.step(cmd, dt)
+        n += 1
+    # the slip closes at cap / J_e + cap / J_group: the lock comes in the first step that ends
+    # within the lock tolerance or beyond zero (one step for 10 and 40 ms)
+    rate = cap / p.engine_inertia_kg_m2 + cap / (p.cvt_primary_inertia_kg_m2 + d.i_f ** 2 * p.flywheel_inertia_kg_m2)
+    assert d.l1 and n == math.ceil((1.5 - p.clutch_lock_speed_tol_rad_s) / rate / dt)
+    assert d.w_e == d.w_p and d.measure().c1_locked == 1.0
+    b = d.books()
+    assert abs(b["residual"]) < 1e-6 * max(1.0, b["fuel"] + b["c1_engagement"])
+
+
 def test_reproduction_protocol():
     """Calibrated direct within 3 % of 6.7 l/100 km; hybrid predicted with no tuning."""
     d = run(P.replace(driveline="direct"), "ece15", history=False)

@@ -14,8 +14,9 @@ it by closed, non-slipping clutches form one group and the others move on their 
   clutch's friction torque (launch slip: the CVT at its 0.4 limit and wheels too slow).
 
 Clutch friction: a slipping clutch transmits its commanded capacity against the slip, an
-open one its drag torque (seed IV, 0.5 Nm).  A commanded clutch locks when its slip falls
-below the tolerance or changes sign; the speeds then snap with momentum conservation and
+open one its drag torque (seed IV, 0.5 Nm).  A commanded clutch locks when its slip ends a
+step below the tolerance or changed sign during it; the speeds then snap with momentum
+conservation (at that step's end, so the lock does not depend on the step length) and
 the kinetic energy that snap destroys is booked as that clutch's slip loss, so engaging a
 still primary onto the flywheel dissipates the eq. (12) energy.
 
@@ -163,7 +164,6 @@ class Driveline:
         self.i = p.cvt_ratio_min
         self.engine_on = False
         self.l1 = self.l2 = self.l3 = False
-        self.s_prev = (0.0, 0.0, 0.0)
         self.fuel_g = 0.0
         self.distance_m = 0.0
         self.fuel_rate = 0.0
@@ -214,6 +214,29 @@ class Driveline:
         self.book[key] += loss
         self._set_primary(w_new)
         return w_new
+
+    def _lock(self, n: int) -> bool:
+        """Lock clutch ``n`` (1, 2 or 3): snap its free body onto the primary group.
+
+        Returns whether it locked (C3 cannot at a zero ratio).
+        """
+        if n == 1:
+            self._snap(self.j_e, self.w_e, "c1_engagement")
+            self.l1 = True
+            self.w_e = self.w_p
+        elif n == 2:
+            i_f = self.i_f
+            self._snap(self.j_f * i_f * i_f, self.w_f / i_f, "c2_engagement")
+            self.l2 = True
+            self.w_f = i_f * self.w_p
+        else:
+            k = self.i / self.fd
+            if k <= 0.0:
+                return False
+            self._snap(self.j_w * k * k, self.w_w / k, "c3_slip")
+            self.l3 = True
+            self.w_w = self.w_p * k
+        return True
 
     def _set_primary(self, w: float) -> None:
         self.w_p = w
@@ -267,26 +290,15 @@ class Driveline:
         fd = self.fd
         i_f = self.i_f
         i0 = self.i
-        if not l1 and cap1 > 0.0:
-            s1 = self.w_e - self.w_p
-            if abs(s1) < self._lock_tol or s1 * self.s_prev[0] < 0.0:
-                self._snap(self.j_e, self.w_e, "c1_engagement")
-                self.l1 = l1 = True
-                self.w_e = self.w_p
-        if hybrid and not l2 and cap2 > 0.0:
-            s2 = self.w_f - i_f * self.w_p
-            if abs(s2) < self._lock_tol or s2 * self.s_prev[1] < 0.0:
-                self._snap(self.j_f * i_f * i_f, self.w_f / i_f, "c2_engagement")
-                self.l2 = l2 = True
-                self.w_f = i_f * self.w_p
-        if not l3 and cap3 > 0.0:
-            s3 = i0 * self.w_p - fd * self.w_w
-            if abs(s3) < self._lock_tol or s3 * self.s_prev[2] < 0.0:
-                k = i0 / fd
-                if k > 0.0:
-                    self._snap(self.j_w * k * k, self.w_w / k, "c3_slip")
-                    self.l3 = l3 = True
-                    self.w_w = self.w_p * k
+        # a clutch commanded closed while its slip is already within the tolerance locks now
+        # (one whose slip crosses zero during a step locks at that step's end, below)
+        lock_tol = self._lock_tol
+        if not l1 and cap1 > 0.0 and abs(self.w_e - self.w_p) < lock_tol:
+            l1 = self._lock(1)
+        if hybrid and not l2 and cap2 > 0.0 and abs(self.w_f - i_f * self.w_p) < lock_tol:
+            l2 = self._lock(2)
+        if not l3 and cap3 > 0.0 and abs(i0 * self.w_p - fd * self.w_w) < lock_tol:
+            l3 = self._lock(3)
         # -------- variator ratio: first-order lag and rate limit
         # (``min(rmax, max(rmin, x))`` written out: same result, no builtin calls)
         rmin, rmax = self._rmin, self._rmax
@@ -339,7 +351,6 @@ class Driveline:
             _friction(s1, cap1, drag, engine_on or w_e0 > 0.0)
         t2 = 0.0 if (l2 or not hybrid) else _friction(s2, cap2, drag, True)
         t3 = 0.0 if l3 else _friction(s3, cap3, drag, True)
-        self.s_prev = (s1, s2, s3)
         # -------- road load and brake, eq. (3)
         t_aero = self.c_aero * w_w0 * w_w0
         t_roll = self.t_roll * (w_w0 / 0.1 if w_w0 < 0.1 else 1.0)
@@ -356,6 +367,7 @@ class Driveline:
         else:
             eta = self._eta_at(abs(t_p0), i0)         # = self.cvt_eta(t_p0, i0)
             self._eta_key_t, self._eta_key_i, self._eta_last = t_p0, i0, eta
+        broke3 = False
         if l3:
             k = fd / i0                      # w_p = k w_w
             dk = -k * di / i0
@@ -375,6 +387,7 @@ class Driveline:
             w_p1 = w_w1 * fd / i1
             if abs(t_s) > cap3 * 1.0001:
                 self.l3 = l3 = False         # capacity exceeded: slips from the next step
+                broke3 = True
         else:
             t_p = t3 * i0 / eta if t3 > 0.0 else t3 * i0 * eta
             t_s = t3
@@ -448,9 +461,30 @@ class Driveline:
         if fuel_rate:                        # (fuel_g starts at +0.0: skipping zeros is exact)
             self.fuel_g = fuel_g = fuel_g + fuel_rate * dt_s
         self.t = t = self.t + dt_s
-        # the sensor record of the new state (what _sample() builds, from the locals)
-        self._m = Measurement(t, w_e1, w_p1, i1 * w_p1, w_f1, w_w1, w_w1 * self.r, i1, fuel_rate, fuel_g,
-                              _FLOAT[engine_on], _FLOAT[l1], _FLOAT[l2], _FLOAT[l3])
+        # -------- stick: a commanded clutch whose slip changed sign during this step (or ended
+        # it within the tolerance) locks at the step's end - whatever the next command, and
+        # however long the step (a step-late check lets a coarse step overshoot the zero and
+        # the synchronisation chase it)
+        stuck = False
+        if not l1 and cap1 > 0.0:
+            e = w_e1 - w_p1
+            if abs(e) < lock_tol or e * s1 < 0.0:
+                l1 = stuck = self._lock(1)
+        if hybrid and not l2 and cap2 > 0.0:
+            e = w_f1 - i_f * w_p1
+            if abs(e) < lock_tol or e * s2 < 0.0:
+                l2 = stuck = self._lock(2)
+        if not l3 and cap3 > 0.0 and not broke3:
+            e = i1 * w_p1 - fd * w_w1
+            if abs(e) < lock_tol or e * s3 < 0.0:
+                l3 = self._lock(3)
+                stuck = stuck or l3
+        if stuck:
+            self._sample()
+        else:
+            # the sensor record of the new state (what _sample() builds, from the locals)
+            self._m = Measurement(t, w_e1, w_p1, i1 * w_p1, w_f1, w_w1, w_w1 * self.r, i1, fuel_rate, fuel_g,
+                                  _FLOAT[engine_on], _FLOAT[l1], _FLOAT[l2], _FLOAT[l3])
 
     # ------------------------------------------------------------------ books
     def books(self) -> dict[str, float]:

@@ -56,14 +56,17 @@ class PlantNode(GraphNode):
 
     def wait_for_graph(self, spinner) -> None:
         want = self.p.plant_wait_for_subscribers
+        want_clock = self.p.plant_wait_for_clock_subscribers
         t0 = time.monotonic()
         while not self.stop_requested:
             if (self.pub.pub.get_subscription_count() >= want
+                    and self.clock_pub.get_subscription_count() >= want_clock
                     and self.count_publishers(contract.ACTUATOR_COMMAND.name) >= 1):
                 return
             if time.monotonic() - t0 > 60.0:
                 raise RuntimeError(f"graph not connected after 60 s: {self.pub.pub.get_subscription_count()}"
-                                   f" of {want} measurement subscribers")
+                                   f" of {want} measurement subscribers, {self.clock_pub.get_subscription_count()}"
+                                   f" of {want_clock} /clock subscribers")
             spinner.once(0.02)
 
     def loop(self, spinner) -> int:

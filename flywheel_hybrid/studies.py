@@ -1,0 +1,116 @@
+"""Design studies on the batch core (ROS-free): every shipped cycle, and the control period.
+
+    flywheel-hybrid cycles [--cycles ece15 nedc ...] [--markdown OUT.md] [--json OUT.json]
+    flywheel-hybrid period [--cycle ece15] [--periods 0.005 0.01 0.02 0.04] [--markdown OUT.md]
+
+``cycles``: both drivelines on each cycle with one parameter set (nothing retuned per cycle).
+``period``: both drivelines on one cycle at several control periods (the plant, the
+controllers and the nodes all step at ``control_period_s``), to show how far the results
+are converged in the period and what a coarser one would cost or save in wall time.
+Both take ``--params`` / ``--set`` like ``simulate``.
+"""
+from __future__ import annotations
+
+import time
+
+from flywheel_hybrid import report
+from flywheel_hybrid.model.cycles import SHIPPED, load_cycle
+from flywheel_hybrid.model.sim import run
+
+
+def _pair(p, cycle) -> dict:
+    """Direct and hybrid on ``cycle``: the figures the study tables show, plus wall time."""
+    out = {}
+    for dl in ("direct", "hybrid"):
+        t = time.perf_counter()
+        r = run(p.replace(driveline=dl), cycle, history=False)
+        r["wall_s"] = time.perf_counter() - t
+        out[dl] = r
+    d, h = out["direct"], out["hybrid"]
+    out["saving"] = 1.0 - h["fuel_l_per_100km_charge_corrected"] / d["fuel_l_per_100km"]
+    return out
+
+
+def cycles_rows(p, names) -> list[dict]:
+    """One row per cycle: distance, both drivelines' fuel, saving, starts, trace misses."""
+    rows = []
+    for name in names:
+        cycle = load_cycle(name)
+        r = _pair(p, cycle)
+        d, h = r["direct"], r["hybrid"]
+        rows.append({"cycle": cycle.name, "distance_km": cycle.distance_m / 1000.0,
+                     "direct_l_100km": d["fuel_l_per_100km"], "hybrid_l_100km": h["fuel_l_per_100km"],
+                     "hybrid_corrected_l_100km": h["fuel_l_per_100km_charge_corrected"],
+                     "saving": r["saving"], "hybrid_engine_starts": h["engine_starts"],
+                     "direct_trace_miss_s": d["trace_miss_s"], "hybrid_trace_miss_s": h["trace_miss_s"],
+                     "direct_residual": d["energy_residual_fraction"],
+                     "hybrid_residual": h["energy_residual_fraction"]})
+    return rows
+
+
+def cycles_markdown(rows) -> list[str]:
+    md = ["| cycle | km | direct [l/100 km] | hybrid raw | hybrid corrected | saving | hybrid starts |"
+          " trace miss direct / hybrid [s] |",
+          "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        md.append(f"| {r['cycle']} | {r['distance_km']:.2f} | {r['direct_l_100km']:.2f} | "
+                  f"{r['hybrid_l_100km']:.2f} | {r['hybrid_corrected_l_100km']:.2f} | "
+                  f"{100 * r['saving']:.1f} % | {r['hybrid_engine_starts']} | "
+                  f"{r['direct_trace_miss_s']:.1f} / {r['hybrid_trace_miss_s']:.1f} |")
+    return md
+
+
+def period_rows(p, cycle, periods) -> list[dict]:
+    """One row per control period: both drivelines' fuel, hybrid starts and misses, wall time."""
+    rows = []
+    for dt in periods:
+        r = _pair(p.replace(control_period_s=dt), cycle)
+        d, h = r["direct"], r["hybrid"]
+        rows.append({"control_period_s": dt, "direct_l_100km": d["fuel_l_per_100km"],
+                     "hybrid_l_100km": h["fuel_l_per_100km"],
+                     "hybrid_corrected_l_100km": h["fuel_l_per_100km_charge_corrected"],
+                     "saving": r["saving"], "hybrid_engine_starts": h["engine_starts"],
+                     "hybrid_trace_miss_s": h["trace_miss_s"],
+                     "hybrid_residual": h["energy_residual_fraction"],
+                     "hybrid_wall_s": h["wall_s"], "direct_wall_s": d["wall_s"]})
+    return rows
+
+
+def period_markdown(rows) -> list[str]:
+    md = ["| period [ms] | direct [l/100 km] | hybrid raw | hybrid corrected | saving | hybrid starts |"
+          " hybrid trace miss [s] | books residual (hybrid) | wall s, one hybrid run |",
+          "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        md.append(f"| {1000 * r['control_period_s']:g} | {r['direct_l_100km']:.4f} | {r['hybrid_l_100km']:.4f} | "
+                  f"{r['hybrid_corrected_l_100km']:.4f} | {100 * r['saving']:.2f} % | "
+                  f"{r['hybrid_engine_starts']} | {r['hybrid_trace_miss_s']:.1f} | "
+                  f"{r['hybrid_residual']:.1e} | {r['hybrid_wall_s']:.3f} |")
+    return md
+
+
+def _emit(md: list[str], args, doc: dict) -> None:
+    print("\n".join(md))
+    if args.markdown:
+        with open(args.markdown, "w", encoding="utf-8") as f:
+            f.write("\n".join(md) + "\n")
+    if args.json:
+        report.write_json(args.json, doc)
+
+
+def main_cycles(args) -> int:
+    from flywheel_hybrid.cli import load_from_args
+
+    p = load_from_args(args)
+    rows = cycles_rows(p, args.cycles or SHIPPED)
+    _emit(cycles_markdown(rows), args, {"rows": rows})
+    return 0
+
+
+def main_period(args) -> int:
+    from flywheel_hybrid.cli import load_from_args
+
+    cycle = load_cycle(args.cycle)
+    p = load_from_args(args)
+    rows = period_rows(p, cycle, args.periods)
+    _emit(period_markdown(rows), args, {"cycle": cycle.name, "rows": rows})
+    return 0
