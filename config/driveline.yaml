@@ -59,6 +59,5 @@
     lockstep: true  # [-] assumed
     heartbeat_timeout_s: 0.1  # [s] assumed (Autoware gate 0.5 s)
     plant_wait_for_subscribers: 4  # [-] assumed
-    plant_wait_for_clock_subscribers: 0  # [-] assumed
     record_dir: 'recordings'  # [-] assumed
     lockstep_timeout_s: 5.0  # [s] assumed

@@ -113,8 +113,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
 
     params = dict(overrides)
     params.update({"driveline": driveline, "cycle": cycle_name, "lockstep": not realtime,
-                   "plant_wait_for_subscribers": 5, "plant_wait_for_clock_subscribers": 1,
-                   "record_dir": os.path.abspath(record_dir)})
+                   "plant_wait_for_subscribers": 5, "record_dir": os.path.abspath(record_dir)})
     shm_before = shm_segments()
     ctx = rclpy.Context()
     rclpy.init(context=ctx, domain_id=domain_id)

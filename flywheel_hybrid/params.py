@@ -218,9 +218,6 @@ SCHEMA: tuple[ParamSpec, ...] = (
     _p("plant_wait_for_subscribers", "int", 4, "-", 0, 64, "assumed",
        "Graph start: the plant starts tick 0 once this many nodes subscribe to its measurement"
        " (driver, pedal translation, steering, controllers; +1 with the recorder)."),
-    _p("plant_wait_for_clock_subscribers", "int", 0, "-", 0, 64, "assumed",
-       "Graph start: ... and once this many subscribe to /clock (1 with the recorder: /clock is"
-       " volatile, so a tick published before it matched would be missing from the recording)."),
     _p("record_dir", "string", "recordings", "-", None, None, "assumed",
        "Recorder: directory for the MCAP file, the per-tick CSV and the summary JSON."),
     _p("lockstep_timeout_s", "double", 5.0, "s", 0.1, 600.0, "assumed",

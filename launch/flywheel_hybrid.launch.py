@@ -29,7 +29,6 @@ def generate_launch_description():
         "cycle": LaunchConfiguration("cycle"),
         "lockstep": LaunchConfiguration("lockstep"),
         "plant_wait_for_subscribers": 5,
-        "plant_wait_for_clock_subscribers": 1,
     }
     args = [
         DeclareLaunchArgument("driveline", default_value="hybrid", description="hybrid or direct"),

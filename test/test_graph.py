@@ -123,7 +123,7 @@ class Probe:
 
 def _params(driveline, cycle, rec, lockstep, **extra):
     d = dict(OVERRIDES, driveline=driveline, cycle=cycle, lockstep=lockstep, plant_wait_for_subscribers=5,
-             plant_wait_for_clock_subscribers=1, record_dir=str(rec))
+             record_dir=str(rec))
     d.update(extra)
     return d
 

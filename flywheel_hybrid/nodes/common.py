@@ -14,6 +14,7 @@ only where this rclpy build lacks it.
 """
 from __future__ import annotations
 
+import faulthandler
 import json
 import signal
 import sys
@@ -174,6 +175,9 @@ def _plain(v):
     return v
 
 
+STALL_WARN_S = 0.05        # a wait for input or a callback longer than this is logged as a stall
+
+
 class Spinner:
     """Runs a node's subscription callbacks, fast (wait set) or via the executor."""
 
@@ -181,6 +185,14 @@ class Spinner:
         self.node = node
         self.subs = list(node.subscriptions)
         self.executor = None
+        # spin health (wait-set path): the longest wait between two batches of input and the
+        # longest callback, with their times since the first input; a stall of either beyond
+        # STALL_WARN_S is logged when it happens (rate-limited) and both go into the node's
+        # last status, so a real-time stall can be traced to the node and to where it sat
+        self.max_gap_s = self.max_cb_s = 0.0
+        self.max_gap_at_s = self.max_cb_at_s = None
+        self._t_first = self._t_last_input = None
+        self._last_stall_log = -1e9
         if _HAVE_WAITSET:
             self.ws = _rclpy.WaitSet(len(self.subs), 0, 0, 0, 0, 0, node.context.handle)
         else:
@@ -204,13 +216,40 @@ class Spinner:
             ws.add_subscription(s.handle)
         ws.wait(int(timeout_s * 1e9))
         ready = ws.get_ready_entities("subscription")
+        if not ready:
+            return
+        now = time.monotonic()
+        if self._t_last_input is None:
+            self._t_first = now
+        elif now - self._t_last_input > self.max_gap_s:
+            self.max_gap_s, self.max_gap_at_s = now - self._t_last_input, now - self._t_first
+            self._stall("no input", self.max_gap_s, now)
         for s in self.subs:
             if s.handle.pointer in ready:
                 while True:
                     r = s.handle.take_message(s.msg_type, s.raw)
                     if r is None:
                         break
+                    t0 = time.monotonic()
                     s.callback(r[0])
+                    d = time.monotonic() - t0
+                    if d > self.max_cb_s:
+                        self.max_cb_s, self.max_cb_at_s = d, t0 - self._t_first
+                        self._stall(f"callback on {s.topic_name}", d, t0)
+        self._t_last_input = time.monotonic()
+
+    def _stall(self, what: str, seconds: float, now: float) -> None:
+        if seconds > STALL_WARN_S and now - self._last_stall_log > 1.0:
+            self._last_stall_log = now
+            self.node.get_logger().warning(f"spin stall: {what} for {1000 * seconds:.0f} ms, "
+                                           f"{now - self._t_first:.2f} s after the first input")
+
+    def health(self) -> dict:
+        """Spin-health figures for the node's last status (wait-set path only)."""
+        if self.executor is not None:
+            return {}
+        return {"max_input_gap_ms": round(1000 * self.max_gap_s, 2), "max_input_gap_at_s": self.max_gap_at_s,
+                "max_callback_ms": round(1000 * self.max_cb_s, 2), "max_callback_at_s": self.max_cb_at_s}
 
 
 def run_node(factory, args=None, loop=None) -> int:
@@ -249,13 +288,21 @@ def run_node(factory, args=None, loop=None) -> int:
     finally:
         if node is not None:
             try:
+                # a teardown that hangs (seen rarely: a node not ending after SIGINT) dumps every
+                # thread's stack into the node's log, so the place is known
+                faulthandler.dump_traceback_later(5.0, exit=False)
                 node.on_shutdown()
-                node.status("stopped", flush=True)
+                spinner = getattr(node, "spinner", None)
+                health = spinner.health() if spinner is not None else {}
+                if health:          # to the log file directly: no rosout traffic during teardown
+                    print(f"[{node.get_name()}] spin health: {health}", file=sys.stderr, flush=True)
+                node.status("stopped", flush=True, **health)
             finally:
                 if getattr(node, "spinner", None) is not None:
                     node.spinner.close()
                 node.destroy_node()
         rclpy.try_shutdown()
+        faulthandler.cancel_dump_traceback_later()
     return code
 
 

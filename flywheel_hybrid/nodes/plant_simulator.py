@@ -27,7 +27,7 @@ from flywheel_hybrid.model.controllers import safe_command
 from flywheel_hybrid.model.cycles import load_cycle
 from flywheel_hybrid.model.plant import Driveline
 from flywheel_hybrid.model.sim import n_ticks, summarise
-from flywheel_hybrid.nodes.common import GraphNode, run_node
+from flywheel_hybrid.nodes.common import GraphNode, control_qos, run_node
 
 
 class PlantNode(GraphNode):
@@ -37,7 +37,10 @@ class PlantNode(GraphNode):
         self.cycle = load_cycle(self.p.cycle)
         self.n = n_ticks(self.cycle, self.dt)
         self.pub = self.contract_pub(contract.MEASUREMENT)
-        self.clock_pub = self.create_publisher(Clock, contract.CLOCK.name, 10)
+        # /clock keeps its history like the control topics (reliable, transient local), so the
+        # recorder has tick 0 however late it matched; a standard sim-time subscriber
+        # (best effort, volatile) is compatible with it
+        self.clock_pub = self.create_publisher(Clock, contract.CLOCK.name, control_qos())
         self.cmd = None           # (tick, ActuatorCommand) newest valid command
         self.contract_sub(contract.ACTUATOR_COMMAND, self.on_command, self.check_ratio)
         self.safe_ticks = 0
@@ -56,17 +59,14 @@ class PlantNode(GraphNode):
 
     def wait_for_graph(self, spinner) -> None:
         want = self.p.plant_wait_for_subscribers
-        want_clock = self.p.plant_wait_for_clock_subscribers
         t0 = time.monotonic()
         while not self.stop_requested:
             if (self.pub.pub.get_subscription_count() >= want
-                    and self.clock_pub.get_subscription_count() >= want_clock
                     and self.count_publishers(contract.ACTUATOR_COMMAND.name) >= 1):
                 return
             if time.monotonic() - t0 > 60.0:
                 raise RuntimeError(f"graph not connected after 60 s: {self.pub.pub.get_subscription_count()}"
-                                   f" of {want} measurement subscribers, {self.clock_pub.get_subscription_count()}"
-                                   f" of {want_clock} /clock subscribers")
+                                   f" of {want} measurement subscribers")
             spinner.once(0.02)
 
     def loop(self, spinner) -> int:

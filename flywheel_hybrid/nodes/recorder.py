@@ -48,7 +48,7 @@ class RecorderNode(GraphNode):
             self.create_subscription(Float64MultiArray, t.name, self._cb(t, name), control_qos(), raw=True)
         clock_name = contract.CLOCK.name
         self.mcap.add_topic(clock_name, contract.CLOCK_TYPE)
-        self.create_subscription(Clock, clock_name, self._raw_cb(clock_name), 100, raw=True)
+        self.create_subscription(Clock, clock_name, self._raw_cb(clock_name), control_qos(), raw=True)
         status_name = self.resolve_topic_name(contract.STATUS.name)
         self.mcap.add_topic(status_name, contract.STATUS_TYPE)
         self.create_subscription(String, contract.STATUS.name, self._raw_cb(status_name), status_qos(), raw=True)
