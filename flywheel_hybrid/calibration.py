@@ -14,8 +14,6 @@ from __future__ import annotations
 import os
 import re
 
-from scipy.optimize import brentq
-
 from flywheel_hybrid import report
 from flywheel_hybrid.model.cycles import load_cycle
 from flywheel_hybrid.model.sim import run
@@ -46,6 +44,8 @@ def calibrate_fuel_map_scale(p, cycle, target_l_100km: float) -> tuple[float, fl
 
     def err(s):
         return run(base.replace(fuel_map_scale=s), cycle, history=False)["fuel_l_per_100km"] - target_l_100km
+
+    from scipy.optimize import brentq      # here: the ablation also runs where there is no scipy (PyPy)
 
     scale = brentq(err, 0.6, 1.9, xtol=1e-5)
     return scale, err(scale) + target_l_100km

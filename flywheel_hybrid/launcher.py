@@ -68,6 +68,7 @@ class Graph:
         self.env = graph_env(domain_id)
         self.procs: dict[str, subprocess.Popen] = {}
         self.logs = {}
+        self.log_dir = log_dir
         os.makedirs(log_dir, exist_ok=True)
         for name in NODES:
             log = open(os.path.join(log_dir, f"{name}.log"), "w", encoding="utf-8")
@@ -75,6 +76,15 @@ class Graph:
             self.procs[name] = subprocess.Popen(node_command(name, param_files, params), env=self.env,
                                                 stdout=log, stderr=subprocess.STDOUT,
                                                 stdin=subprocess.DEVNULL)
+
+    def teardown_cut(self) -> list[str]:
+        """Nodes whose teardown hit their watchdog (``nodes.common.TEARDOWN_LIMIT_S``)."""
+        cut = []
+        for name in self.procs:
+            with open(os.path.join(self.log_dir, f"{name}.log"), encoding="utf-8", errors="replace") as f:
+                if "teardown did not finish" in f.read():
+                    cut.append(name)
+        return cut
 
     def dead(self) -> dict[str, int]:
         """Processes that have exited, with their exit codes."""
@@ -84,8 +94,8 @@ class Graph:
         """SIGINT every process (the recorder last, so it can take all that was sent),
         SIGKILL what is left after ``grace_s``; exit codes."""
         order = [n for n in self.procs if n != "recorder"] + ["recorder"]
-        deadline = time.monotonic() + grace_s
         for group in (order[:-1], order[-1:]):
+            deadline = time.monotonic() + grace_s   # per group: a slow node does not cut the recorder short
             for n in group:
                 if self.procs[n].poll() is None:
                     self.procs[n].send_signal(signal.SIGINT)
@@ -157,6 +167,13 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
         node.destroy_node()
         rclpy.shutdown(context=ctx)
     time.sleep(0.2)
+    shm_at_exit = sorted(shm_segments() - shm_before)
+    cut = graph.teardown_cut()
+    if shm_at_exit and cut:
+        # a node left by its teardown watchdog could not remove its shared-memory files: remove
+        # those whose owner is gone (what `fastdds shm clean` does; live processes keep theirs)
+        subprocess.run([os.path.join(os.path.dirname(sys.executable), "fastdds"), "shm", "clean"],
+                       capture_output=True, timeout=60)
     shm_left = sorted(shm_segments() - shm_before)
     rec_file = os.path.join(os.path.abspath(record_dir), recording_stem(driveline, cycle_name) + ".summary.json")
     recording = None
@@ -165,7 +182,8 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
             recording = json.load(f)
     nodes = [{"name": n, "pid": p.pid, "exit_code": codes[n]} for n, p in graph.procs.items()]
     doc = {"outcome": outcome, "domain_id": domain_id, "nodes": nodes, "shm_segments_left": len(shm_left),
-           "plant": plant_doc, "recording": recording}
+           "shm_segments_at_exit": len(shm_at_exit), "teardown_cut": cut, "plant": plant_doc,
+           "recording": recording}
     if outcome != "done":
         log(f"[{driveline}] graph run {outcome}: {plant_doc.get('reason')}; logs in {record_dir}/logs/{driveline}")
     return doc

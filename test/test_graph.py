@@ -52,6 +52,8 @@ def test_lockstep_graph_equals_batch_and_records(short_cycle, tmp_path, drivelin
     assert all(n["exit_code"] == 0 for n in g["nodes"]), g["nodes"]
     assert len({n["pid"] for n in g["nodes"]}) == 6
     assert g["shm_segments_left"] == 0
+    # files left at exit only by a node whose teardown hit its watchdog (and those are removed)
+    assert g["shm_segments_at_exit"] == 0 or g["teardown_cut"], g
     res = g["plant"]["results"]
     ref = batch(driveline, short_cycle)
     assert res["fuel_g"] == ref["fuel_g"]                       # same stepping path: to the bit
@@ -271,3 +273,16 @@ def test_colcon_build_installs_where_ros2_run_looks(tmp_path):
                        cwd=tmp_path, capture_output=True, text=True,
                        env=dict(os.environ, PATH=os.path.dirname(sys.executable) + os.pathsep + os.environ["PATH"]))
     assert "(ros.ament_python)" in r.stdout, r.stdout
+
+
+def test_teardown_watchdog_leaves_with_the_nodes_own_exit_code():
+    """A teardown that hangs is cut after TEARDOWN_LIMIT_S: stacks logged, the node's code kept."""
+    code = ("import threading, time\n"
+            "from flywheel_hybrid.nodes import common\n"
+            "t = threading.Timer(0.2, common._teardown_hung, ('hung_node', 3)); t.start()\n"
+            "time.sleep(30)\n")
+    t0 = time.monotonic()
+    r = subprocess.run([sys.executable, "-c", code], env=graph_env(67), capture_output=True, text=True, timeout=60)
+    assert r.returncode == 3 and time.monotonic() - t0 < 20.0
+    assert "[hung_node] teardown did not finish" in r.stderr
+    assert "most recent call first" in r.stderr            # the stacks of every thread

@@ -16,8 +16,10 @@ from __future__ import annotations
 
 import faulthandler
 import json
+import os
 import signal
 import sys
+import threading
 import time
 from collections import Counter
 
@@ -288,9 +290,6 @@ def run_node(factory, args=None, loop=None) -> int:
     finally:
         if node is not None:
             try:
-                # a teardown that hangs (seen rarely: a node not ending after SIGINT) dumps every
-                # thread's stack into the node's log, so the place is known
-                faulthandler.dump_traceback_later(5.0, exit=False)
                 node.on_shutdown()
                 spinner = getattr(node, "spinner", None)
                 health = spinner.health() if spinner is not None else {}
@@ -300,10 +299,28 @@ def run_node(factory, args=None, loop=None) -> int:
             finally:
                 if getattr(node, "spinner", None) is not None:
                     node.spinner.close()
+                # Everything is delivered by now (status acked, recorder file closed).  Destroying
+                # the DDS participant has been seen to hang, rarely, after another node of the
+                # graph was SIGKILLed (rclpy Node.destroy_node -> destroy_when_not_in_use): bound
+                # it, log the stacks and leave with the node's own exit code.
+                watchdog = threading.Timer(TEARDOWN_LIMIT_S, _teardown_hung, (node.get_name(), code))
+                watchdog.daemon = True
+                watchdog.start()
                 node.destroy_node()
         rclpy.try_shutdown()
-        faulthandler.cancel_dump_traceback_later()
     return code
+
+
+TEARDOWN_LIMIT_S = 3.0
+
+
+def _teardown_hung(name: str, code: int) -> None:
+    print(f"[{name}] teardown did not finish within {TEARDOWN_LIMIT_S} s (DDS participant not destroyed;"
+          f" Fast DDS shared-memory files may remain): exiting with code {code}; stacks:",
+          file=sys.stderr, flush=True)
+    faulthandler.dump_traceback(file=sys.stderr, all_threads=True)
+    sys.stderr.flush()
+    os._exit(code)
 
 
 class Pairing:
