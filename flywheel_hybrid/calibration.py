@@ -17,6 +17,7 @@ import re
 from flywheel_hybrid import report
 from flywheel_hybrid.model.cycles import load_cycle
 from flywheel_hybrid.model.sim import run
+from flywheel_hybrid.studies import markdown_table
 
 ABLATIONS = (
     ("full model", {}),
@@ -99,17 +100,23 @@ def ablation_rows(p, cycle) -> list[dict]:
     return rows
 
 
+ABLATION_COLUMNS = (
+    ("variant", lambda r: r["variant"]),
+    ("direct [l/100 km]", lambda r: f"{r['direct_l_100km']:.3f}"),
+    ("hybrid raw", lambda r: f"{r['hybrid_l_100km']:.3f}"),
+    ("hybrid charge-corrected", lambda r: f"{r['hybrid_corrected_l_100km']:.3f}"),
+    ("saving", lambda r: f"{100 * r['saving']:.1f} %"),
+    ("hybrid C3 slip [kJ]", lambda r: f"{r['c3_slip_kj']:.1f}"),
+)
+
+
 def main_ablation(args) -> int:
     from flywheel_hybrid.cli import load_from_args
 
     cycle = load_cycle(args.cycle)
     p = load_from_args(args)
     rows = ablation_rows(p, cycle)
-    md = ["| variant | direct [l/100 km] | hybrid raw | hybrid charge-corrected | saving | hybrid C3 slip [kJ] |",
-          "|---|---|---|---|---|---|"]
-    for r in rows:
-        md.append(f"| {r['variant']} | {r['direct_l_100km']:.3f} | {r['hybrid_l_100km']:.3f} | "
-                  f"{r['hybrid_corrected_l_100km']:.3f} | {100 * r['saving']:.1f} % | {r['c3_slip_kj']:.1f} |")
+    md = markdown_table(ABLATION_COLUMNS, rows)
     print("\n".join(md))
     if args.markdown:
         with open(args.markdown, "w", encoding="utf-8") as f:

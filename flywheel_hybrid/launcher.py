@@ -60,6 +60,13 @@ def shm_segments() -> set[str]:
     return set(glob.glob("/dev/shm/fastdds_*")) | set(glob.glob("/dev/shm/sem.fastdds_*"))
 
 
+def shm_clean() -> None:
+    """Remove the Fast DDS shared-memory files whose owner process is gone (``fastdds shm
+    clean``; files of live processes stay) - what a SIGKILLed or watchdog-ended node leaves."""
+    subprocess.run([os.path.join(os.path.dirname(sys.executable), "fastdds"), "shm", "clean"],
+                   capture_output=True, timeout=60)
+
+
 class Graph:
     """The processes of one run; ``stop()`` ends exactly these PIDs."""
 
@@ -170,10 +177,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
     shm_at_exit = sorted(shm_segments() - shm_before)
     cut = graph.teardown_cut()
     if shm_at_exit and cut:
-        # a node left by its teardown watchdog could not remove its shared-memory files: remove
-        # those whose owner is gone (what `fastdds shm clean` does; live processes keep theirs)
-        subprocess.run([os.path.join(os.path.dirname(sys.executable), "fastdds"), "shm", "clean"],
-                       capture_output=True, timeout=60)
+        shm_clean()                          # a node ended by its teardown watchdog left them
     shm_left = sorted(shm_segments() - shm_before)
     rec_file = os.path.join(os.path.abspath(record_dir), recording_stem(driveline, cycle_name) + ".summary.json")
     recording = None

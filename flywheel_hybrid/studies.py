@@ -19,16 +19,27 @@ from flywheel_hybrid.model.sim import run
 
 
 def _pair(p, cycle) -> dict:
-    """Direct and hybrid on ``cycle``: the figures the study tables show, plus wall time."""
-    out = {}
+    """Direct and hybrid on ``cycle``: the figures every study row has, wall time included."""
+    runs = {}
     for dl in ("direct", "hybrid"):
         t = time.perf_counter()
-        r = run(p.replace(driveline=dl), cycle, history=False)
-        r["wall_s"] = time.perf_counter() - t
-        out[dl] = r
-    d, h = out["direct"], out["hybrid"]
-    out["saving"] = 1.0 - h["fuel_l_per_100km_charge_corrected"] / d["fuel_l_per_100km"]
-    return out
+        runs[dl] = run(p.replace(driveline=dl), cycle, history=False)
+        runs[dl]["wall_s"] = time.perf_counter() - t
+    d, h = runs["direct"], runs["hybrid"]
+    return {"direct_l_100km": d["fuel_l_per_100km"], "hybrid_l_100km": h["fuel_l_per_100km"],
+            "hybrid_corrected_l_100km": h["fuel_l_per_100km_charge_corrected"],
+            "saving": 1.0 - h["fuel_l_per_100km_charge_corrected"] / d["fuel_l_per_100km"],
+            "hybrid_engine_starts": h["engine_starts"],
+            "direct_trace_miss_s": d["trace_miss_s"], "hybrid_trace_miss_s": h["trace_miss_s"],
+            "direct_residual": d["energy_residual_fraction"], "hybrid_residual": h["energy_residual_fraction"],
+            "direct_wall_s": d["wall_s"], "hybrid_wall_s": h["wall_s"]}
+
+
+def markdown_table(columns, rows) -> list[str]:
+    """A Markdown table: ``columns`` is ``(header, format(row) -> str)`` per column."""
+    md = ["| " + " | ".join(h for h, _ in columns) + " |", "|" + "---|" * len(columns)]
+    md += ["| " + " | ".join(f(r) for _, f in columns) + " |" for r in rows]
+    return md
 
 
 def cycles_rows(p, names) -> list[dict]:
@@ -36,56 +47,38 @@ def cycles_rows(p, names) -> list[dict]:
     rows = []
     for name in names:
         cycle = load_cycle(name)
-        r = _pair(p, cycle)
-        d, h = r["direct"], r["hybrid"]
-        rows.append({"cycle": cycle.name, "distance_km": cycle.distance_m / 1000.0,
-                     "direct_l_100km": d["fuel_l_per_100km"], "hybrid_l_100km": h["fuel_l_per_100km"],
-                     "hybrid_corrected_l_100km": h["fuel_l_per_100km_charge_corrected"],
-                     "saving": r["saving"], "hybrid_engine_starts": h["engine_starts"],
-                     "direct_trace_miss_s": d["trace_miss_s"], "hybrid_trace_miss_s": h["trace_miss_s"],
-                     "direct_residual": d["energy_residual_fraction"],
-                     "hybrid_residual": h["energy_residual_fraction"]})
+        rows.append(dict({"cycle": cycle.name, "distance_km": cycle.distance_m / 1000.0}, **_pair(p, cycle)))
     return rows
 
 
-def cycles_markdown(rows) -> list[str]:
-    md = ["| cycle | km | direct [l/100 km] | hybrid raw | hybrid corrected | saving | hybrid starts |"
-          " trace miss direct / hybrid [s] |",
-          "|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        md.append(f"| {r['cycle']} | {r['distance_km']:.2f} | {r['direct_l_100km']:.2f} | "
-                  f"{r['hybrid_l_100km']:.2f} | {r['hybrid_corrected_l_100km']:.2f} | "
-                  f"{100 * r['saving']:.1f} % | {r['hybrid_engine_starts']} | "
-                  f"{r['direct_trace_miss_s']:.1f} / {r['hybrid_trace_miss_s']:.1f} |")
-    return md
+CYCLES_COLUMNS = (
+    ("cycle", lambda r: r["cycle"]),
+    ("km", lambda r: f"{r['distance_km']:.2f}"),
+    ("direct [l/100 km]", lambda r: f"{r['direct_l_100km']:.2f}"),
+    ("hybrid raw", lambda r: f"{r['hybrid_l_100km']:.2f}"),
+    ("hybrid corrected", lambda r: f"{r['hybrid_corrected_l_100km']:.2f}"),
+    ("saving", lambda r: f"{100 * r['saving']:.1f} %"),
+    ("hybrid starts", lambda r: f"{r['hybrid_engine_starts']}"),
+    ("trace miss direct / hybrid [s]", lambda r: f"{r['direct_trace_miss_s']:.1f} / {r['hybrid_trace_miss_s']:.1f}"),
+)
 
 
 def period_rows(p, cycle, periods) -> list[dict]:
     """One row per control period: both drivelines' fuel, hybrid starts and misses, wall time."""
-    rows = []
-    for dt in periods:
-        r = _pair(p.replace(control_period_s=dt), cycle)
-        d, h = r["direct"], r["hybrid"]
-        rows.append({"control_period_s": dt, "direct_l_100km": d["fuel_l_per_100km"],
-                     "hybrid_l_100km": h["fuel_l_per_100km"],
-                     "hybrid_corrected_l_100km": h["fuel_l_per_100km_charge_corrected"],
-                     "saving": r["saving"], "hybrid_engine_starts": h["engine_starts"],
-                     "hybrid_trace_miss_s": h["trace_miss_s"],
-                     "hybrid_residual": h["energy_residual_fraction"],
-                     "hybrid_wall_s": h["wall_s"], "direct_wall_s": d["wall_s"]})
-    return rows
+    return [dict({"control_period_s": dt}, **_pair(p.replace(control_period_s=dt), cycle)) for dt in periods]
 
 
-def period_markdown(rows) -> list[str]:
-    md = ["| period [ms] | direct [l/100 km] | hybrid raw | hybrid corrected | saving | hybrid starts |"
-          " hybrid trace miss [s] | books residual (hybrid) | wall s, one hybrid run |",
-          "|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        md.append(f"| {1000 * r['control_period_s']:g} | {r['direct_l_100km']:.4f} | {r['hybrid_l_100km']:.4f} | "
-                  f"{r['hybrid_corrected_l_100km']:.4f} | {100 * r['saving']:.2f} % | "
-                  f"{r['hybrid_engine_starts']} | {r['hybrid_trace_miss_s']:.1f} | "
-                  f"{r['hybrid_residual']:.1e} | {r['hybrid_wall_s']:.3f} |")
-    return md
+PERIOD_COLUMNS = (
+    ("period [ms]", lambda r: f"{1000 * r['control_period_s']:g}"),
+    ("direct [l/100 km]", lambda r: f"{r['direct_l_100km']:.4f}"),
+    ("hybrid raw", lambda r: f"{r['hybrid_l_100km']:.4f}"),
+    ("hybrid corrected", lambda r: f"{r['hybrid_corrected_l_100km']:.4f}"),
+    ("saving", lambda r: f"{100 * r['saving']:.2f} %"),
+    ("hybrid starts", lambda r: f"{r['hybrid_engine_starts']}"),
+    ("hybrid trace miss [s]", lambda r: f"{r['hybrid_trace_miss_s']:.1f}"),
+    ("books residual (hybrid)", lambda r: f"{r['hybrid_residual']:.1e}"),
+    ("wall s, one hybrid run", lambda r: f"{r['hybrid_wall_s']:.3f}"),
+)
 
 
 def _emit(md: list[str], args, doc: dict) -> None:
@@ -102,7 +95,7 @@ def main_cycles(args) -> int:
 
     p = load_from_args(args)
     rows = cycles_rows(p, args.cycles or SHIPPED)
-    _emit(cycles_markdown(rows), args, {"rows": rows})
+    _emit(markdown_table(CYCLES_COLUMNS, rows), args, {"rows": rows})
     return 0
 
 
@@ -112,5 +105,5 @@ def main_period(args) -> int:
     cycle = load_cycle(args.cycle)
     p = load_from_args(args)
     rows = period_rows(p, cycle, args.periods)
-    _emit(period_markdown(rows), args, {"cycle": cycle.name, "rows": rows})
+    _emit(markdown_table(PERIOD_COLUMNS, rows), args, {"cycle": cycle.name, "rows": rows})
     return 0

@@ -22,7 +22,7 @@ from rclpy.node import Node  # noqa: E402
 from std_msgs.msg import Float64MultiArray, String  # noqa: E402
 
 from flywheel_hybrid import contract  # noqa: E402
-from flywheel_hybrid.launcher import Graph, graph_env, run_graph  # noqa: E402
+from flywheel_hybrid.launcher import Graph, graph_env, run_graph, shm_clean  # noqa: E402
 from flywheel_hybrid.model.cycles import load_cycle  # noqa: E402
 from flywheel_hybrid.model.sim import run  # noqa: E402
 from flywheel_hybrid.nodes.common import control_qos, status_qos  # noqa: E402
@@ -201,8 +201,7 @@ def test_lockstep_node_death_puts_plant_in_safe_state(short_cycle, tmp_path):
     finally:
         codes = graph.stop()
         probe.close()
-        subprocess.run([os.path.join(os.path.dirname(sys.executable), "fastdds"), "shm", "clean"],
-                       capture_output=True, timeout=60)
+        shm_clean()
     assert "lockstep timeout" in failed["reason"]
     assert 200 <= failed["ticks"] < 2200
     assert alive == {n: n != "steering_management" for n in alive}
@@ -229,8 +228,7 @@ def test_realtime_node_death_controllers_go_safe(short_cycle, tmp_path):
         graph.stop()
         probe.close()
         # the SIGKILLed node could not remove its shared-memory segments: remove zombies only
-        subprocess.run([os.path.join(os.path.dirname(sys.executable), "fastdds"), "shm", "clean"],
-                       capture_output=True, timeout=60)
+        shm_clean()
     assert safe["since_tick"] >= killed_at - 20
     from mcap_ros2.reader import read_ros2_messages
     mcap = str(rec / "hybrid_short.mcap")
