@@ -5,11 +5,11 @@ VENV   ?= .venv
 PY     := $(VENV)/bin/python
 # The venv's interpreter: the distribution's CPython when there is one (Debian builds it with
 # profile-guided optimisation; the batch benchmark runs about 20 % faster on it than on a
-# CPython built without --enable-optimizations, see README "Speed"), else python3 on PATH.
+# CPython built without --enable-optimizations, see README "Performance"), else python3 on PATH.
 # The ROS 2 wheels need CPython 3.10 .. 3.13.  Override with `make PYTHON=/path/to/python3`.
 PYTHON ?= $(firstword $(wildcard /usr/bin/python3) python3)
 # The batch core also runs on PyPy (Debian's pypy3, Python 3.9; numpy and PyYAML only, no ROS),
-# to the bit the same results and about 15 x faster: `make bench-pypy`, and a test checks it.
+# to the bit the same results and about 12 x faster: `make bench-pypy`, and a test checks it.
 PYPY      ?= pypy3
 VENV_PYPY ?= .venv-pypy
 export AMENT_PREFIX_PATH := $(abspath $(VENV))

@@ -223,9 +223,11 @@ class Spinner:
         now = time.monotonic()
         if self._t_last_input is None:
             self._t_first = now
-        elif now - self._t_last_input > self.max_gap_s:
-            self.max_gap_s, self.max_gap_at_s = now - self._t_last_input, now - self._t_first
-            self._stall("no input", self.max_gap_s, now)
+        else:
+            gap = now - self._t_last_input
+            if gap > self.max_gap_s:
+                self.max_gap_s, self.max_gap_at_s = gap, now - self._t_first
+            self._stall("no input", gap, now)
         for s in self.subs:
             if s.handle.pointer in ready:
                 while True:
@@ -237,10 +239,11 @@ class Spinner:
                     d = time.monotonic() - t0
                     if d > self.max_cb_s:
                         self.max_cb_s, self.max_cb_at_s = d, t0 - self._t_first
-                        self._stall(f"callback on {s.topic_name}", d, t0)
+                    self._stall(f"callback on {s.topic_name}", d, t0)
         self._t_last_input = time.monotonic()
 
     def _stall(self, what: str, seconds: float, now: float) -> None:
+        """Log a wait or callback longer than STALL_WARN_S (at most one line a second)."""
         if seconds > STALL_WARN_S and now - self._last_stall_log > 1.0:
             self._last_stall_log = now
             self.node.get_logger().warning(f"spin stall: {what} for {1000 * seconds:.0f} ms, "
