@@ -1,12 +1,19 @@
-"""Real-time set-up of a process, ROS-free: SCHED_FIFO on the control thread, memory locked, GC frozen.
+"""Real-time set-up of a process, ROS-free: SCHED_FIFO on the control path, memory locked, GC frozen.
 
 SCHED_FIFO goes to the calling thread - the process's control loop - and to the threads it
-starts afterwards (they inherit it), never to threads that exist already (they get nice
-``MIDDLEWARE_NICE`` instead).  A graph node calls it once its node is built, so the middleware's
-threads keep the normal scheduler: a Fast DDS
-thread that busy-loops (seen here: the async writer thread of two nodes spinning for 17 min
-after a peer was SIGKILLed in a real-time respawn test) then costs a core at normal priority
-instead of starving every other process on the machine, the launcher's SIGINT handling included.
+starts afterwards (they inherit it).  Of the threads that exist already (a graph node calls this
+once its node is built: the middleware's), only the ones every message passes through - Fast
+DDS's receive threads, :data:`RECEIVE_THREAD_PREFIXES` - get SCHED_FIFO too; the others
+(discovery, events, the async writers) get nice ``MIDDLEWARE_NICE``.
+
+A :class:`CpuGuard` thread (SCHED_FIFO one priority above the control thread, asleep but for a
+few microseconds per period) bounds what the middleware's real-time threads may take: one that
+uses more than ``GUARD_MAX_CPU_SHARE`` of a core over a ``GUARD_PERIOD_S`` is put back on the normal
+scheduler at ``MIDDLEWARE_NICE`` for good, with a warning.  Fast DDS offers no such bound
+itself, and a spinning thread at SCHED_FIFO was seen to starve the machine: the async writer
+thread of two nodes spun for 17 min after a peer was SIGKILLed in a real-time respawn test
+(load 117; the launcher's SIGINT was never handled), when every thread of a node ran SCHED_FIFO.
+Now such a thread loses its priority within one guard period, and the async writers never get it.
 
 The bus-side vehicle (``flywheel_hybrid.bus.ecu_sim``, no DDS) calls :func:`apply_realtime` in
 real-time mode before it opens the bus, so the loopback hub it serves (its server and connection
@@ -28,6 +35,15 @@ from typing import Callable
 # CPU share against nice 0 - yet a thread of them that busy-loops still leaves a nice-0 process
 # about a tenth of its core, and never holds off a SCHED_FIFO control thread.  Assumed.
 MIDDLEWARE_NICE = -10
+#: Fast DDS's receive threads (``dds.shm.<port>``: shared memory, ``dds.udp.<port>``: UDP), on the path of
+#: every message between the nodes: SCHED_FIFO at the control thread's priority, under the guard
+RECEIVE_THREAD_PREFIXES = ("dds.shm.", "dds.udp.")
+RECEIVE_THREAD_EXCLUDED = ("dds.shm.wdog",)     # the shared-memory watchdog: not on a message's path
+#: the guard's period [s] and the share of one core a guarded thread may use over it (a receive thread
+#: at 100 Hz uses well under 1 %); assumed
+GUARD_PERIOD_S = 0.5
+GUARD_MAX_CPU_SHARE = 0.5
+GUARD_THREAD_NAME = "fh.cpu.guard"                # as ps -L and /proc show it
 
 
 def apply_realtime(priority: int, lock_memory: bool, warn: Callable[[str], None]) -> dict:
@@ -47,9 +63,12 @@ def apply_realtime(priority: int, lock_memory: bool, warn: Callable[[str], None]
     Returns
     -------
     dict
-        ``sched_fifo``, ``mlockall``, ``gc_frozen``: what was applied.
+        ``sched_fifo``, ``middleware_nice``, ``receive_threads_fifo`` (names), ``guard_demoted``
+        (names of threads the guard has demoted so far: the guard updates it), ``mlockall``,
+        ``gc_frozen``: what was applied.
     """
-    done = {"sched_fifo": False, "middleware_nice": None, "mlockall": False, "gc_frozen": False}
+    done = {"sched_fifo": False, "middleware_nice": None, "receive_threads_fifo": [], "guard_demoted": [],
+            "mlockall": False, "gc_frozen": False}
     if priority > 0:
         try:
             # 0: this thread only (Linux); the threads it starts later inherit, the middleware's do not
@@ -59,6 +78,10 @@ def apply_realtime(priority: int, lock_memory: bool, warn: Callable[[str], None]
             warn(f"real-time scheduling refused ({e}): normal scheduler")
         if done["sched_fifo"]:
             done["middleware_nice"] = _renice_other_threads(MIDDLEWARE_NICE, warn)
+            fifo = _promote_receive_threads(priority, warn)
+            done["receive_threads_fifo"] = sorted(fifo.values())
+            if fifo:
+                CpuGuard(fifo, priority, done, warn).start()
     if lock_memory:
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -89,3 +112,111 @@ def _renice_other_threads(nice: int, warn: Callable[[str], None]) -> int | None:
         warn(f"middleware threads' nice {nice} refused ({e}): nice 0")
         return None
     return nice
+
+
+def thread_names() -> dict[int, str]:
+    """``{tid: name}`` of this process's threads (Linux ``/proc/self/task/<tid>/comm``)."""
+    out = {}
+    for tid in os.listdir("/proc/self/task"):
+        try:
+            with open(f"/proc/self/task/{tid}/comm", encoding="utf-8") as f:
+                out[int(tid)] = f.read().strip()
+        except OSError:                              # a thread that ended meanwhile
+            pass
+    return out
+
+
+def is_receive_thread(name: str) -> bool:
+    """Whether a thread of that name is one of the middleware's receive threads (:data:`RECEIVE_THREAD_PREFIXES`)."""
+    return name.startswith(RECEIVE_THREAD_PREFIXES) and name not in RECEIVE_THREAD_EXCLUDED
+
+
+def _promote_receive_threads(priority: int, warn: Callable[[str], None]) -> dict[int, str]:
+    """SCHED_FIFO at ``priority`` for the middleware's receive threads; ``{tid: name}`` of those promoted."""
+    fifo = {}
+    for tid, name in thread_names().items():
+        if is_receive_thread(name):
+            try:
+                os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(priority))
+                fifo[tid] = name
+            except ProcessLookupError:
+                pass
+            except OSError as e:
+                warn(f"real-time scheduling of receive thread {name} refused ({e}): nice {MIDDLEWARE_NICE}")
+    return fifo
+
+
+def _cpu_ticks(tid: int) -> int | None:
+    """utime + stime of a thread of this process [clock ticks], None once it has ended."""
+    try:
+        with open(f"/proc/self/task/{tid}/stat", encoding="ascii") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+    except OSError:
+        return None
+    return int(fields[11]) + int(fields[12])        # fields 14 and 15 of proc(5), counted after the name
+
+
+class CpuGuard(threading.Thread):
+    """Puts a middleware thread that has taken more than ``GUARD_MAX_CPU_SHARE`` of a core over a
+    ``GUARD_PERIOD_S`` back on the normal scheduler (nice ``MIDDLEWARE_NICE``), for good.
+
+    It runs SCHED_FIFO one priority above the control thread (it inherits the caller's policy), so a
+    spinning thread at the control priority cannot hold it off; it sleeps between its checks.
+
+    Parameters
+    ----------
+    threads : dict
+        ``{tid: name}`` of the threads to watch.
+    priority : int
+        The control thread's real-time priority.
+    report : dict
+        ``apply_realtime``'s result: ``guard_demoted`` gets the names demoted (a new list each time).
+    warn : callable
+        Gets one line per demotion.
+    """
+
+    def __init__(self, threads: dict[int, str], priority: int, report: dict, warn: Callable[[str], None],
+                 period_s: float = GUARD_PERIOD_S, max_share: float = GUARD_MAX_CPU_SHARE):
+        super().__init__(name=GUARD_THREAD_NAME, daemon=True)
+        self.threads = dict(threads)
+        self.priority = min(priority + 1, os.sched_get_priority_max(os.SCHED_FIFO))
+        self.report, self.warn = report, warn
+        self.period_s, self.max_share = period_s, max_share
+        self.stopped = threading.Event()
+
+    def run(self) -> None:
+        try:
+            with open(f"/proc/self/task/{threading.get_native_id()}/comm", "w", encoding="ascii") as f:
+                f.write(GUARD_THREAD_NAME)
+        except OSError:
+            pass
+        try:
+            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+        except OSError as e:
+            self.warn(f"cpu guard: priority {self.priority} refused ({e}); it runs at the control priority")
+        limit = self.max_share * self.period_s * os.sysconf("SC_CLK_TCK")
+        last = {tid: _cpu_ticks(tid) for tid in self.threads}
+        while self.threads and not self.stopped.wait(self.period_s):
+            for tid in list(self.threads):
+                now = _cpu_ticks(tid)
+                if now is None:                          # the thread has ended
+                    del self.threads[tid]
+                    continue
+                if now - last[tid] > limit:
+                    self._demote(tid, (now - last[tid]) / (self.period_s * os.sysconf("SC_CLK_TCK")))
+                last[tid] = now
+
+    def _demote(self, tid: int, share: float) -> None:
+        name = self.threads.pop(tid)
+        try:
+            os.sched_setscheduler(tid, os.SCHED_OTHER, os.sched_param(0))
+            os.setpriority(os.PRIO_PROCESS, tid, MIDDLEWARE_NICE)
+        except OSError:                                  # it ended meanwhile
+            return
+        self.report["guard_demoted"] = self.report.get("guard_demoted", []) + [name]
+        self.warn(f"cpu guard: middleware thread {name} used {share:.0%} of a core over {self.period_s} s at "
+                  f"SCHED_FIFO: back on the normal scheduler at nice {MIDDLEWARE_NICE}")
+
+    def stop(self) -> None:
+        """End the guard (its thread is a daemon: a process that ends needs not call this)."""
+        self.stopped.set()
