@@ -16,7 +16,8 @@ The ``graph`` part imports rclpy (through the launcher) only when it runs.
 
 ``realtime-load``: the real-time hybrid run with both cores kept busy by the load generator of
 ``scripts/soak.py`` (one busy process per core), once with SCHED_FIFO (``realtime_priority``
-20) and once with the normal scheduler (0): period jitter, late and safe-state ticks, latency.
+20) and once with the normal scheduler (0): period jitter, late and safe-state ticks, latency, and
+the CPU time the hypervisor stole during each run (``cpu_steal_s``, from ``/proc/stat``).
 
 Where the batch time goes (profiling aids that print numbers, for work on the core):
 
@@ -197,7 +198,7 @@ def bench_graph(realtime_cycle: str, record_dir: str) -> dict:
 def bench_realtime_load(realtime_cycle: str, record_dir: str) -> dict:
     """Real time with both cores kept busy (the soak's load generator, one busy process per
     core): the hybrid at 100 Hz with SCHED_FIFO (``realtime_priority`` 20) and without (0)."""
-    from soak import Load
+    from soak import Load, cpu_steal_s
 
     from flywheel_hybrid.params import default_config_files
     from flywheel_hybrid.ros.launcher import run_graph, run_timing
@@ -208,12 +209,15 @@ def bench_realtime_load(realtime_cycle: str, record_dir: str) -> dict:
         with Load(os.cpu_count() or 2):
             time.sleep(1.0)
             load1 = os.getloadavg()[0]
+            steal0 = cpu_steal_s()
             g = run_graph("hybrid", realtime_cycle, True, default_config_files(), {"realtime_priority": prio},
                           record_dir, base + n, 900.0)
+            steal = cpu_steal_s() - steal0
         pl = g["plant"] or {}
         out[f"realtime_{realtime_cycle}_priority_{prio}"] = dict(
             {"outcome": g["outcome"], "ticks": pl.get("ticks"), "wall_s": pl.get("wall_s"),
-             "applied_commands": pl.get("applied_commands"), "load_average_1min_at_start": load1},
+             "applied_commands": pl.get("applied_commands"), "load_average_1min_at_start": load1,
+             "cpu_steal_s": round(steal, 2)},
             **run_timing(g))
     return out
 

@@ -42,6 +42,7 @@ from flywheel_hybrid.params import default_config_files  # noqa: E402
 from flywheel_hybrid.ros import contract  # noqa: E402
 from flywheel_hybrid.ros.graph import BUS_PORT_BASE  # noqa: E402
 from flywheel_hybrid.ros.launcher import run_graph, run_timing  # noqa: E402
+from soak import cpu_steal_s  # noqa: E402 - scripts/, beside this one
 
 TIMED = (contract.PEDALS, contract.SETPOINTS, contract.ACTUATOR_COMMAND)
 
@@ -148,7 +149,7 @@ class Listener:
 def one_run(cycle: str, plant: str, domain: int, record_dir: str) -> tuple[dict, list[float]]:
     """One real-time run with the listener beside it: its figures and the raw headline latencies."""
     channel = f"ws://127.0.0.1:{BUS_PORT_BASE + domain}/" if plant == "bus" else None
-    load0 = os.getloadavg()
+    load0, steal0 = os.getloadavg(), cpu_steal_s()
     listener = Listener(domain, channel)
     try:
         g = run_graph("hybrid", cycle, True, default_config_files(), {}, record_dir, domain, 900.0,
@@ -160,7 +161,8 @@ def one_run(cycle: str, plant: str, domain: int, record_dir: str) -> tuple[dict,
     timing = pl.get("timing") or {}
     out = {"plant": plant, "domain_id": domain, "outcome": g["outcome"], "ticks": pl.get("ticks"),
            "wall_s": pl.get("wall_s"), "loadavg_before": [round(x, 2) for x in load0],
-           "loadavg_after": [round(x, 2) for x in os.getloadavg()], **lat,
+           "loadavg_after": [round(x, 2) for x in os.getloadavg()],
+           "cpu_steal_s": round(cpu_steal_s() - steal0, 2), **lat,
            "late_ticks": timing.get("held_command_ticks", (pl.get("applied_commands") or {}).get("late")),
            "safe_ticks": timing.get("safe_command_ticks", (pl.get("applied_commands") or {}).get("safe")),
            "recorder": {k: v for k, v in run_timing(g).items() if "latency" in k},

@@ -134,6 +134,10 @@ def graph(cycle_csv: str, domain_id: int, record_dir: str, recorder: bool, spin_
                   domain_id, 900.0, log=lambda *a: None, nodes=nodes)
     if g["outcome"] != "done":
         raise RuntimeError(f"graph run {g['outcome']}: {g['reason']}")
+    if recorder:
+        rec = g.get("recording") or {}
+        if rec.get("missing_total", 1):           # a benchmark of a recorder that loses messages is no figure
+            raise RuntimeError(f"graph run: the recording is incomplete: {rec.get('missing')}")
     FUEL_G[f"{spin_mode}, recorder {recorder}"] = g["plant"]["results"]["fuel_g"]
     return 1000.0 * g["plant"]["wall_s"] / g["plant"]["ticks"]
 
@@ -162,12 +166,11 @@ def main(argv=None) -> int:
         cyc = os.path.join(tmp, "bench_chain_cycle.csv")
         synthetic_cycle(cyc, args.ticks * dt)
         for r in range(args.repeats):
-            res["chain"].append(chain(args.ticks, base + (4 * r) % 12, args.size))
-            res["graph"].append(graph(cyc, base + (4 * r + 1) % 12, os.path.join(tmp, f"rec{r}"), True))
-            res["graph_no_recorder"].append(graph(cyc, base + (4 * r + 2) % 12, os.path.join(tmp, f"norec{r}"),
-                                                  False))
-            res["graph_executor"].append(graph(cyc, base + (4 * r + 3) % 12, os.path.join(tmp, f"exec{r}"), True,
-                                               "executor"))
+            dom = [base + (4 * r + i) % 12 for i in range(4)]
+            res["chain"].append(chain(args.ticks, dom[0], args.size))
+            res["graph"].append(graph(cyc, dom[1], os.path.join(tmp, f"rec{r}"), True))
+            res["graph_no_recorder"].append(graph(cyc, dom[2], os.path.join(tmp, f"norec{r}"), False))
+            res["graph_executor"].append(graph(cyc, dom[3], os.path.join(tmp, f"exec{r}"), True, "executor"))
             print(f"repeat {r + 1}: " + ", ".join(f"{k} {v[-1]:.3f} ms" for k, v in res.items()), flush=True)
     med = {k: statistics.median(v) for k, v in res.items()}
     print(f"lockstep ms per tick, {args.ticks} ticks, {os.cpu_count()} cores:")

@@ -29,6 +29,14 @@ def _burn(stop_at: float) -> None:
         x = (x * 1103515245 + 12345) & 0xFFFFFFFF
 
 
+def cpu_steal_s() -> float:
+    """CPU time the hypervisor gave to others while this machine's CPUs wanted to run [s, all CPUs]
+    (``steal`` of ``/proc/stat``; 0 on bare metal): a real-time miss during steal is not the graph's."""
+    with open("/proc/stat", encoding="ascii") as f:
+        fields = f.readline().split()
+    return int(fields[8]) / os.sysconf("SC_CLK_TCK") if len(fields) > 8 else 0.0
+
+
 class Load:
     """One busy process per core while the ``with`` block runs."""
 

@@ -16,9 +16,11 @@ Writes into ``record_dir`` (layout: ``flywheel_hybrid.ros.bag``):
   in real-time mode, the latency from a tick's pedals to its setpoints as seen here (p50/p99).
 
 Expected messages: one per control topic per measurement tick seen (tick 0 .. newest).
-Every message is written to the MCAP as it arrived; the books (counts, CSV, latency) take only
-what ``flywheel_hybrid.ros.record_book.RecordBook.take`` accepts, and every refusal is counted
-(``refused`` in the recorder's status).
+Every message keeps the time the middleware received it (``received_timestamp`` of its message
+info), so the MCAP's log times and the latency figure do not depend on when the recorder, on the
+normal scheduler, got to run.  Every message is written to the MCAP with that time; the books
+(counts, CSV, latency) take only what ``flywheel_hybrid.ros.record_book.RecordBook.take``
+accepts, and every refusal is counted (``refused`` in the recorder's status).
 """
 import csv
 import json
@@ -82,9 +84,9 @@ class RecorderNode(GraphNode):
         self.mcap.add_topic(name, type_name, channel_metadata([offered], type_description_hash(type_name)))
 
     def _raw_cb(self, name):
-        def cb(data):
+        def cb(data, info):
             if not self.closed:
-                self.mcap.write(name, data, time.time_ns())
+                self.mcap.write(name, data, received_ns(info))
         return cb
 
     def _cb(self, topic, name, holder):
@@ -92,7 +94,7 @@ class RecorderNode(GraphNode):
         senders = contract.allowed_publishers(topic)
 
         def cb(data, info):
-            now = time.time_ns()
+            now = received_ns(info)
             if self.closed:
                 return
             self.mcap.write(name, data, now)          # everything is recorded, refused input included
@@ -142,6 +144,13 @@ class RecorderNode(GraphNode):
         with open(self.paths.summary, "w", encoding="utf-8") as f:
             json.dump(s, f, indent=2)
         self.status("recorded", recording=s)
+
+
+def received_ns(info) -> int:
+    """When the middleware received the message [ns, CLOCK_REALTIME] (its message info), or now where
+    the middleware leaves it unset."""
+    t = info.get("received_timestamp", 0) if info else 0
+    return t if t > 0 else time.time_ns()
 
 
 def main(args=None):
