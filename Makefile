@@ -87,7 +87,7 @@ bench-bus: $(VENV)/.installed
 	$(PY) scripts/bench_bus.py --cycle ece15 --repeats 3 --domain-id 225 --json $(OUT)/bench_bus.json
 
 bench-sweep: $(VENV)/.installed
-	$(PY) scripts/bench_sweep.py --json $(OUT)/bench_sweep.json
+	$(PY) scripts/bench_sweep.py --repeats 3 --json $(OUT)/bench_sweep.json
 
 bench-chain: $(VENV)/.installed
 	$(PY) scripts/bench_chain.py --json $(OUT)/bench_chain.json

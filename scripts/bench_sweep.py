@@ -1,14 +1,14 @@
 """Sweep throughput, side by side in one run: serial, 1-worker and 2-worker Dask LocalCluster, FASTSim.
 
-    python scripts/bench_sweep.py [--variants 24] [--repeats 2] [--json out/bench_sweep.json]
+    python scripts/bench_sweep.py [--variants 24] [--repeats 3] [--json out/bench_sweep.json]
                                   [--fastsim-python /path/to/venv/bin/python]
 
 The same sweep (``--variants`` flywheel-inertia variants of the hybrid on ECE-15) runs
-serially in this process, then on a LocalCluster (127.0.0.1, dashboard off) of one and of two
-worker processes; cluster start-up and one warm-up batch per worker (the engine map each
-process derives once) are outside the timed part.  Printed: runs/s of each, the ratios, and
-whether every table equals the serial one.  ``--repeats`` reruns each timed sweep and quotes
-the best and the spread (the machine is shared).
+serially in this process, on a LocalCluster (127.0.0.1, dashboard off) of one and on one of two
+worker processes, the three in turn in each of ``--repeats`` rounds; cluster start-up and one
+warm-up batch per worker (the engine map each process derives once) are outside the timed part.
+Printed: runs/s of each at its best round and at its median round, every wall time (the machine
+is shared), the ratios of both, and whether every table equals the serial one.
 
 FASTSim (an optional benchmark extra, never a dependency of the package) runs when it is
 importable here or in the interpreter ``--fastsim-python`` names: one ECE-15 run of its
@@ -86,27 +86,34 @@ def project_bench(variants: int, repeats: int) -> dict:
     vs = grid_variants([Axis("flywheel_inertia_kg_m2", 0.6, 2.4, variants)])
     sweep(base, vs[:1], ["ece15"], ["hybrid"], progress=False)           # engine map of this process
     out = {"variants": variants, "cycle": "ece15", "cpu_count": os.cpu_count()}
-    walls, serial_rows = [], None
-    for _ in range(repeats):
-        serial_rows, wall = sweep(base, vs, ["ece15"], ["hybrid"], progress=False)
-        walls.append(wall)
-    out["serial"] = {"runs_per_s": variants / min(walls), "wall_s_all": walls}
-    for n in (1, 2):
-        with DaskExecutor(workers=n, host="127.0.0.1") as ex:
+    # the three run in turn in every repeat (the machine's speed drifts: a block of serial repeats
+    # followed by a block of Dask repeats would put that drift into the ratios)
+    walls = {"serial": [], "dask_1": [], "dask_2": []}
+    same = {"dask_1": True, "dask_2": True}
+    serial_rows = None
+    with DaskExecutor(workers=1, host="127.0.0.1") as ex1, DaskExecutor(workers=2, host="127.0.0.1") as ex2:
+        executors = {"dask_1": ex1, "dask_2": ex2}
+        for n, ex in ((1, ex1), (2, ex2)):
             sweep(base, vs[:n], ["ece15"], ["hybrid"], ex, batch_size=1, progress=False)     # warm-up
-            walls, same = [], True
-            for _ in range(repeats):
+        for _ in range(repeats):
+            serial_rows, wall = sweep(base, vs, ["ece15"], ["hybrid"], progress=False)
+            walls["serial"].append(wall)
+            for name, ex in executors.items():
                 rows, wall = sweep(base, vs, ["ece15"], ["hybrid"], ex, progress=False)
-                walls.append(wall)
-                same = same and rows == serial_rows
-        out[f"dask_{n}"] = {"runs_per_s": variants / min(walls), "wall_s_all": walls, "equals_serial": same}
+                walls[name].append(wall)
+                same[name] = same[name] and rows == serial_rows
+    for name, w in walls.items():
+        out[name] = {"runs_per_s": variants / min(w), "runs_per_s_median": variants / statistics.median(w),
+                     "wall_s_all": w}
+        if name in same:
+            out[name]["equals_serial"] = same[name]
     return out
 
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--variants", type=int, default=24)
-    ap.add_argument("--repeats", type=int, default=2)
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--json", metavar="OUT.json")
     ap.add_argument("--fastsim-python", default=os.environ.get("FASTSIM_PYTHON"),
                     help="interpreter that has fastsim (default: $FASTSIM_PYTHON)")
@@ -125,6 +132,9 @@ def main(argv=None) -> int:
         print(f"  dask {n} worker(s) {r:8.2f} runs/s  (walls {', '.join(f'{w:.2f}' for w in d['wall_s_all'])} s)"
               f"  table equals serial: {d['equals_serial']}")
     print(f"  ratios: dask-2 / dask-1 = {d2 / d1:.2f}, dask-2 / serial = {d2 / s:.2f}, dask-1 / serial = {d1 / s:.2f}")
+    m = {k: doc[k]["runs_per_s_median"] for k in ("serial", "dask_1", "dask_2")}
+    print(f"  ratios of the median rounds: dask-2 / dask-1 = {m['dask_2'] / m['dask_1']:.2f}, "
+          f"dask-2 / serial = {m['dask_2'] / m['serial']:.2f}, dask-1 / serial = {m['dask_1'] / m['serial']:.2f}")
     if fs:
         doc["fastsim"] = fs
         one = fs["ece15_run_s"]
