@@ -217,7 +217,11 @@ def bench_realtime_load(realtime_cycle: str, record_dir: str) -> dict:
         out[f"realtime_{realtime_cycle}_priority_{prio}"] = dict(
             {"outcome": g["outcome"], "ticks": pl.get("ticks"), "wall_s": pl.get("wall_s"),
              "applied_commands": pl.get("applied_commands"), "load_average_1min_at_start": load1,
-             "cpu_steal_s": round(steal, 2)},
+             "cpu_steal_s": round(steal, 2),
+             # which node waited longest for its input (a stalled node shows here; the wait before
+             # tick 0 counts too, see max_input_gap_at_s)
+             "spin_health": {n: {k: v for k, v in h.items() if k.startswith("max_")}
+                             for n, h in (g.get("health") or {}).items()}},
             **run_timing(g))
     return out
 

@@ -88,6 +88,10 @@ def test_lockstep_graph_equals_batch_and_records(short_cycle, tmp_path, drivelin
     # every node reported ready before tick 0 and ended cleanly; no refusals on the happy path
     assert all(g["health"][n]["state"] == "stopped" for n in CONTROL + ("recorder",)), g["health"]
     assert all(not g["health"][n]["refused"] for n in CONTROL + (PLANT[plant].node,)), g["health"]
+    # each node's spin health is in the JSON: its longest wait for input, at a time within the run
+    for n in CONTROL + ("recorder",):
+        h = g["health"][n]
+        assert h["max_input_gap_ms"] > 0.0 and 0.0 <= h["max_input_gap_at_s"] < 600.0, (n, h)
 
 
 def test_start_up_waits_for_a_late_node(short_cycle, tmp_path):

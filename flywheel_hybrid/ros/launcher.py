@@ -31,6 +31,10 @@ from flywheel_hybrid.ros.graph import (BUS_PORT_BASE, CONTROL_NODES, ECU, NODES,
 from flywheel_hybrid.ros.recording import recording_stem
 from flywheel_hybrid.studies import report
 
+#: the spin-health figures of each node kept in the run's JSON (``health``): its longest wait for
+#: input and longest callback, with their times since its first input (``ros/spinner.py``); a node
+#: that stalled in a real-time run shows there
+SPIN_HEALTH_KEYS = ("max_input_gap_ms", "max_input_gap_at_s", "max_callback_ms", "max_callback_at_s")
 EXIT_CODES = {"done": 0, "parameter error": 2, "failed": 3, "crashed": 4, "timeout": 5, "stopped": 130}
 MAX_RESPAWNS = 3            # per node and run: a node that keeps dying is not restarted again
 POLL_S = 0.002              # how often the supervisor looks at its processes
@@ -232,7 +236,8 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
            "shm_segments_other": len(shm_segments() - graph.shm_own), "teardown_cut": cut,
            "killed_at_stop": graph.killed,
            "failed_at_stop": graph.failed_at_stop, "recording": recording,
-           "health": {n: {"state": h.get("state"), "refused": h.get("refused")} for n, h in sup.health.items()}}
+           "health": {n: {"state": h.get("state"), "refused": h.get("refused"),
+                          **{k: h.get(k) for k in SPIN_HEALTH_KEYS if k in h}} for n, h in sup.health.items()}}
     if outcome != "done":
         log(f"[{driveline}] graph run {outcome}: {reason}; logs in {log_dir}")
     elif degraded:
