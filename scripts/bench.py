@@ -202,6 +202,7 @@ def bench_realtime_load(realtime_cycle: str, record_dir: str) -> dict:
 
     from flywheel_hybrid.params import default_config_files
     from flywheel_hybrid.ros.launcher import run_graph, run_timing
+    from flywheel_hybrid.ros.spinner import SPIN_HEALTH_KEYS
 
     out = {"load_processes": os.cpu_count()}
     base = 150 + os.getpid() % 60
@@ -220,7 +221,7 @@ def bench_realtime_load(realtime_cycle: str, record_dir: str) -> dict:
              "cpu_steal_s": round(steal, 2),
              # which node waited longest for its input (a stalled node shows here; the wait before
              # tick 0 counts too, see max_input_gap_at_s)
-             "spin_health": {n: {k: v for k, v in h.items() if k.startswith("max_")}
+             "spin_health": {n: {k: h[k] for k in SPIN_HEALTH_KEYS if k in h}
                              for n, h in (g.get("health") or {}).items()}},
             **run_timing(g))
     return out

@@ -29,12 +29,9 @@ from flywheel_hybrid.ros import contract
 from flywheel_hybrid.ros.graph import (BUS_PORT_BASE, CONTROL_NODES, ECU, NODES, PLANTS, Graph, shm_clean,
                                        shm_orphans, shm_segments)
 from flywheel_hybrid.ros.recording import recording_stem
+from flywheel_hybrid.ros.spinner import SPIN_HEALTH_KEYS
 from flywheel_hybrid.studies import report
 
-#: the spin-health figures of each node kept in the run's JSON (``health``): its longest wait for
-#: input and longest callback, with their times since its first input (``ros/spinner.py``); a node
-#: that stalled in a real-time run shows there
-SPIN_HEALTH_KEYS = ("max_input_gap_ms", "max_input_gap_at_s", "max_callback_ms", "max_callback_at_s")
 EXIT_CODES = {"done": 0, "parameter error": 2, "failed": 3, "crashed": 4, "timeout": 5, "stopped": 130}
 MAX_RESPAWNS = 3            # per node and run: a node that keeps dying is not restarted again
 POLL_S = 0.002              # how often the supervisor looks at its processes

@@ -30,6 +30,9 @@ except ImportError:  # pragma: no cover - depends on the rclpy build
     _rclpy = None
     _HAVE_WAITSET = False
 
+#: the figures :meth:`Spinner.health` reports on the wait-set path (the launcher keeps them in the
+#: run's JSON, so a node that stalled in a real-time run shows there)
+SPIN_HEALTH_KEYS = ("max_input_gap_ms", "max_input_gap_at_s", "max_callback_ms", "max_callback_at_s")
 STALL_WARN_S = 0.05        # a wait for input or a callback longer than this is logged as a stall
 MEASUREMENT_FIRST = "measurement"
 
@@ -109,6 +112,6 @@ class Spinner:
         """Spin-health figures for the node's health (the figures on the wait-set path only)."""
         if self.executor is not None:
             return {"spin_mode": "executor"}
-        return {"spin_mode": "waitset",
-                "max_input_gap_ms": round(1000 * self.max_gap_s, 2), "max_input_gap_at_s": self.max_gap_at_s,
-                "max_callback_ms": round(1000 * self.max_cb_s, 2), "max_callback_at_s": self.max_cb_at_s}
+        figures = (round(1000 * self.max_gap_s, 2), self.max_gap_at_s, round(1000 * self.max_cb_s, 2),
+                   self.max_cb_at_s)
+        return {"spin_mode": "waitset", **dict(zip(SPIN_HEALTH_KEYS, figures))}
