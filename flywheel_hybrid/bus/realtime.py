@@ -27,6 +27,7 @@ import ctypes
 import gc
 import os
 import threading
+import time
 from typing import Callable
 
 # The normal-scheduler threads that exist when the control thread takes SCHED_FIFO (the DDS
@@ -161,7 +162,8 @@ class CpuGuard(threading.Thread):
     ``GUARD_PERIOD_S`` back on the normal scheduler (nice ``MIDDLEWARE_NICE``), for good.
 
     It runs SCHED_FIFO one priority above the control thread (it inherits the caller's policy), so a
-    spinning thread at the control priority cannot hold it off; it sleeps between its checks.
+    spinning thread at the control priority cannot hold it off; it sleeps between its checks, and
+    ends with its process (a daemon thread) or once every watched thread has ended or been demoted.
 
     Parameters
     ----------
@@ -182,28 +184,35 @@ class CpuGuard(threading.Thread):
         self.priority = min(priority + 1, os.sched_get_priority_max(os.SCHED_FIFO))
         self.report, self.warn = report, warn
         self.period_s, self.max_share = period_s, max_share
-        self.stopped = threading.Event()
 
-    def run(self) -> None:
+    def start(self) -> None:
+        """Start the thread and give it its name and priority before returning (``Thread.start``
+        returns once the thread runs, so its id is known): the guard is in place when
+        ``apply_realtime`` returns."""
+        super().start()
         try:
-            with open(f"/proc/self/task/{threading.get_native_id()}/comm", "w", encoding="ascii") as f:
+            with open(f"/proc/self/task/{self.native_id}/comm", "w", encoding="ascii") as f:
                 f.write(GUARD_THREAD_NAME)
         except OSError:
             pass
         try:
-            os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(self.priority))
+            os.sched_setscheduler(self.native_id, os.SCHED_FIFO, os.sched_param(self.priority))
         except OSError as e:
             self.warn(f"cpu guard: priority {self.priority} refused ({e}); it runs at the control priority")
-        limit = self.max_share * self.period_s * os.sysconf("SC_CLK_TCK")
+
+    def run(self) -> None:
+        period_ticks = self.period_s * os.sysconf("SC_CLK_TCK")    # one core's CPU time over a period
         last = {tid: _cpu_ticks(tid) for tid in self.threads}
-        while self.threads and not self.stopped.wait(self.period_s):
+        while self.threads:
+            time.sleep(self.period_s)
             for tid in list(self.threads):
                 now = _cpu_ticks(tid)
                 if now is None:                          # the thread has ended
                     del self.threads[tid]
                     continue
-                if now - last[tid] > limit:
-                    self._demote(tid, (now - last[tid]) / (self.period_s * os.sysconf("SC_CLK_TCK")))
+                share = (now - last[tid]) / period_ticks
+                if share > self.max_share:
+                    self._demote(tid, share)
                 last[tid] = now
 
     def _demote(self, tid: int, share: float) -> None:
@@ -216,7 +225,3 @@ class CpuGuard(threading.Thread):
         self.report["guard_demoted"] = self.report.get("guard_demoted", []) + [name]
         self.warn(f"cpu guard: middleware thread {name} used {share:.0%} of a core over {self.period_s} s at "
                   f"SCHED_FIFO: back on the normal scheduler at nice {MIDDLEWARE_NICE}")
-
-    def stop(self) -> None:
-        """End the guard (its thread is a daemon: a process that ends needs not call this)."""
-        self.stopped.set()
