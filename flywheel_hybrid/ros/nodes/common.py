@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import os
 import time
-from collections import Counter, deque
+from collections import Counter
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.duration import Duration
@@ -44,12 +44,9 @@ from flywheel_hybrid.ros.nodes import parameters as node_parameters
 # health and the sender check live in their modules; these names stay importable from here
 from flywheel_hybrid.ros.nodes.health import (HEALTH_PERIOD_S, LEVEL, _text, diagnostics_qos,  # noqa: F401
                                               node_of_status, outcome_line, status_values, write_results)
-from flywheel_hybrid.ros.nodes.senders import Senders
+from flywheel_hybrid.ros.nodes.senders import HeldForSender, Senders
 # the process lifetime lives in ``lifetime``; these names stay importable from here
 from flywheel_hybrid.ros.nodes.lifetime import Stop, run_node  # noqa: F401
-
-SENDER_RESOLVE_S = 1.0         # a message whose writer the graph cannot name within this is refused
-PENDING_MAX = 1000             # messages held per topic while their writers' names are unknown
 
 
 def control_qos() -> QoSProfile:
@@ -94,7 +91,7 @@ class GraphNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name, diagnostics_qos())
         self._pubs: list[tuple[contract.Topic, object]] = []
         self._subs: list[tuple[contract.Topic, object]] = []
-        self._flushers: list = []
+        self._held: list[HeldForSender] = []
         self.senders = Senders(self)
         self.gone: set[str] = set()          # nodes the supervisor reports exited for good (not waited for)
         self.dead: set[str] = set()          # control nodes the supervisor reports dead
@@ -132,7 +129,6 @@ class GraphNode(Node):
         may ``handler`` (a tick it is not stepping).  A refused message never reaches the core.
         """
         names = contract.allowed_publishers(topic)
-        pending: deque = deque()     # messages of writers the graph cannot name yet, in arrival order
 
         def take(raw: bytes) -> None:
             try:
@@ -146,7 +142,7 @@ class GraphNode(Node):
             if reason:
                 self.refuse(topic.name, f"{topic.name}: {reason}")
 
-        def sort_out(raw: bytes, name: str | None) -> None:
+        def sort_out(raw: bytes, info: dict, name: str | None) -> None:
             if name in names:
                 take(raw)
             else:
@@ -154,32 +150,31 @@ class GraphNode(Node):
                 self.refuse(topic.name, f"{topic.name}: sender {who} is not {'/'.join(names)} in "
                                         f"namespace '{self.get_namespace()}'")
 
-        def flush() -> None:
-            """Messages held for their writer's name: take, refuse, or keep waiting (in order)."""
-            while pending:
-                raw, info, t_in = pending[0]
-                name = self.senders.name_of(sub, info)
-                if name is None and time.monotonic() - t_in < SENDER_RESOLVE_S and len(pending) <= PENDING_MAX:
-                    return
-                pending.popleft()
-                sort_out(raw, name)
+        sub = self.held_sub(topic.name, sort_out)
+        self._subs.append((topic, sub))
+        return sub
+
+    def held_sub(self, topic_name: str, deliver, on_arrival=None):
+        """A raw control-QoS subscription whose messages reach ``deliver(raw, info, writer's node
+        name | None)`` in arrival order, each once the graph names its writer
+        (``senders.HeldForSender``; the spin loop flushes, ``flush_held(final=True)`` ends the wait).
+        ``on_arrival(raw, info)``, if given, sees every message at once, before it is held."""
+        hold = HeldForSender(self.senders, deliver)
 
         def cb(raw: bytes, info: dict) -> None:
             self.last_input_s = time.monotonic()
-            if not pending:
-                name = self.senders.name_of(sub, info)
-                if name is not None:
-                    sort_out(raw, name)
-                    return
-            # the writer's node name arrives through discovery, possibly after its first data
-            # (a late joiner gets the transient-local history at once): hold, do not refuse yet
-            pending.append((raw, info, self.last_input_s))
-            flush()
+            if on_arrival is not None:
+                on_arrival(raw, info)
+            hold(raw, info)
 
-        sub = self.create_subscription(Float64MultiArray, topic.name, cb, control_qos(), raw=True)
-        self._subs.append((topic, sub))
-        self._flushers.append(flush)
-        return sub
+        hold.sub = self.create_subscription(Float64MultiArray, topic_name, cb, control_qos(), raw=True)
+        self._held.append(hold)
+        return hold.sub
+
+    def flush_held(self, final: bool = False) -> None:
+        """Hand on the messages held for their writer's name (all of them when ``final``)."""
+        for hold in self._held:
+            hold.flush(final)
 
     def check_ratio(self, sig) -> str | None:
         """Refusal reason when a signal's ``cvt_ratio`` lies outside the CVT's ratio range."""
@@ -319,8 +314,7 @@ class GraphNode(Node):
 
     def health_tick(self) -> None:
         """Called by the spin loop: held messages, readiness until ready, then periodic health."""
-        for flush in self._flushers:
-            flush()
+        self.flush_held()
         if not self.ready:
             self.check_ready()
         elif time.monotonic() - self._last_health > HEALTH_PERIOD_S:

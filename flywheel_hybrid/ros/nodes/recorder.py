@@ -20,7 +20,9 @@ Every message keeps the time the middleware received it (``received_timestamp`` 
 info), so the MCAP's log times and the latency figure do not depend on when the recorder, on the
 normal scheduler, got to run.  Every message is written to the MCAP with that time; the books
 (counts, CSV, latency) take only what ``flywheel_hybrid.ros.record_book.RecordBook.take``
-accepts, and every refusal is counted (``refused`` in the recorder's status).
+accepts from the topic's contract publisher, and every refusal is counted (``refused`` in the
+recorder's status).  A message that arrives before discovery names its writer waits for the name,
+in order, as in every node (``GraphNode.held_sub``); it is in the MCAP at once.
 """
 import csv
 import json
@@ -29,7 +31,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 from rosgraph_msgs.msg import Clock
-from std_msgs.msg import Float64MultiArray
 
 from flywheel_hybrid.ros import contract
 from flywheel_hybrid.model.cycles import load_cycle
@@ -65,9 +66,7 @@ class RecorderNode(GraphNode):
         for t in contract.CONTROL_TOPICS:
             name = self.resolve_topic_name(t.name)
             self._add_topic(name, t.msg_type, control_qos())
-            holder = {}
-            holder["sub"] = self.create_subscription(Float64MultiArray, t.name, self._cb(t, name, holder),
-                                                     control_qos(), raw=True)
+            self.held_sub(t.name, self._take(t, name), on_arrival=self._raw_cb(name))
         clock_name = contract.CLOCK.name
         self._add_topic(clock_name, contract.CLOCK_TYPE, control_qos())
         self.create_subscription(Clock, clock_name, self._raw_cb(clock_name), control_qos(), raw=True)
@@ -89,26 +88,26 @@ class RecorderNode(GraphNode):
                 self.mcap.write(name, data, received_ns(info))
         return cb
 
-    def _cb(self, topic, name, holder):
+    def _take(self, topic, name):
+        """The books' side of a control message (it is in the MCAP already): only the contract's
+        publisher's messages count, once the graph names their writer (``GraphNode.held_sub``)."""
         is_meas = topic is contract.MEASUREMENT
         senders = contract.allowed_publishers(topic)
 
-        def cb(data, info):
-            now = received_ns(info)
+        def take(data, info, sender):
             if self.closed:
                 return
-            self.mcap.write(name, data, now)          # everything is recorded, refused input included
-            if self.senders.name_of(holder["sub"], info) not in senders:
+            if sender not in senders:
                 self.refuse(topic.name, f"{topic.name}: sender is not {'/'.join(senders)} (recorded, not counted)")
                 return
             try:
-                _, values = self.book.take(topic, data, now)
+                _, values = self.book.take(topic, data, received_ns(info))
             except contract.ContractError as e:
                 self.refuse(topic.name, str(e))
                 return
             if is_meas:
                 self.csv.writerow(values)
-        return cb
+        return take
 
     def summary(self):
         return {"mcap": self.paths.mcap, "csv": self.paths.csv, "bag": self.paths.bag_dir, **self.book.summary()}
@@ -123,6 +122,7 @@ class RecorderNode(GraphNode):
         last_n, last_change = -1, time.monotonic()
         while time.monotonic() < t_end and not (self.book.expected() and self.book.complete()):
             spinner.once(0.05)
+            self.flush_held()
             n = sum(self.mcap.counts.values())
             if n != last_n:
                 last_n, last_change = n, time.monotonic()
@@ -133,6 +133,7 @@ class RecorderNode(GraphNode):
         if self.closed:
             return
         self.drain()
+        self.flush_held(final=True)          # a message still waiting for its writer's name is sorted out now
         self.closed = True
         s = self.summary()
         self.mcap.write_metadata("flywheel_hybrid.ros.recording",

@@ -2,10 +2,13 @@
 from __future__ import annotations
 
 import time
+from collections import deque
 
 from rclpy.node import Node
 
 REFRESH_MIN_S = 0.1            # the writers' node names are re-read from the graph at most this often
+SENDER_RESOLVE_S = 1.0         # a message whose writer the graph cannot name within this is delivered unnamed
+PENDING_MAX = 1000             # messages held per subscription while their writers' names are unknown
 
 
 class Senders:
@@ -20,21 +23,62 @@ class Senders:
         self.node = node
         self.by_topic: dict[str, tuple[dict[bytes, str], float, int]] = {}
 
-    def name_of(self, sub, info: dict) -> str | None:
-        """Node name of the writer of the message with ``info`` on ``sub``, or None if unknown."""
+    def name_of(self, sub, info: dict, fresh: bool = False) -> str | None:
+        """Node name of the writer of the message with ``info`` on ``sub``, or None if unknown
+        (``fresh``: re-read the graph for an unknown writer now, whenever it was last read)."""
         gid = _gid(info)
         entry = self.by_topic.get(sub.topic_name)
         if entry is not None and gid in entry[0]:
             return entry[0][gid]
         now = time.monotonic()
         count = sub.get_publisher_count()
-        if entry is not None and count == entry[2] and now - entry[1] < REFRESH_MIN_S:
+        if not fresh and entry is not None and count == entry[2] and now - entry[1] < REFRESH_MIN_S:
             return None
         ns = self.node.get_namespace()
         names = {bytes(i.endpoint_gid): i.node_name for i in self.node.get_publishers_info_by_topic(sub.topic_name)
                  if i.node_namespace == ns}
         self.by_topic[sub.topic_name] = (names, now, count)
         return names.get(gid)
+
+
+class HeldForSender:
+    """A subscription's callback that hands every message on with its writer's node name, in arrival order.
+
+    The graph learns a writer's node name through discovery, possibly after the writer's first data
+    has arrived (a late joiner gets the transient-local history at once, and a start-up race can
+    beat the name by a few milliseconds).  Such a message is held, not refused, and so is
+    everything after it on the subscription, so order is kept; ``flush`` (called by the node's
+    spin loop) hands the held messages on as their names become known.  A message is handed on
+    with ``None`` for its name once the graph could not name its writer within
+    ``SENDER_RESOLVE_S``, when more than ``PENDING_MAX`` are held, or on ``flush(final=True)``
+    (the node closing), so nothing stays held for ever and nothing is dropped unseen.
+    """
+
+    def __init__(self, senders: Senders, deliver):
+        self.senders = senders
+        self.deliver = deliver          # deliver(raw, info, name | None)
+        self.sub = None                 # set once the subscription exists
+        self.held: deque = deque()      # (raw, info, arrival time [s, monotonic])
+
+    def __call__(self, raw, info) -> None:
+        if not self.held:
+            name = self.senders.name_of(self.sub, info)
+            if name is not None:
+                self.deliver(raw, info, name)
+                return
+        self.held.append((raw, info, time.monotonic()))
+        self.flush()
+
+    def flush(self, final: bool = False) -> None:
+        """Hand on the held messages whose writer is named now (or that waited long enough), in order."""
+        while self.held:
+            raw, info, t_in = self.held[0]
+            name = self.senders.name_of(self.sub, info, fresh=final)
+            if (name is None and not final and time.monotonic() - t_in < SENDER_RESOLVE_S
+                    and len(self.held) <= PENDING_MAX):
+                return
+            self.held.popleft()
+            self.deliver(raw, info, name)
 
 
 def _gid(info: dict) -> bytes:

@@ -1,0 +1,80 @@
+"""The sender check's hold (``senders.HeldForSender``): a message whose writer the graph cannot
+name yet waits, in order, until the name is known, the wait runs out, or the node closes.
+
+The CI run of stop 13 failed on this race: the recorder judged a pedal_translation message before
+discovery had named its writer and refused it.  The graph's naming is replaced here by a table the
+test fills in, so each ordering is reproduced exactly; the real graph runs in
+``test_recorder_process`` and the graph tests.
+"""
+import time
+
+from flywheel_hybrid.ros.nodes import senders
+from flywheel_hybrid.ros.nodes.senders import HeldForSender
+
+
+class NameTable:
+    """What the graph knows: writer gid -> node name (filled in by the test as discovery would)."""
+
+    def __init__(self):
+        self.names = {}
+        self.fresh_calls = 0
+
+    def name_of(self, sub, info, fresh=False):
+        self.fresh_calls += fresh
+        return self.names.get(info["gid"])
+
+
+def _hold():
+    table, got = NameTable(), []
+    hold = HeldForSender(table, lambda raw, info, name: got.append((raw, name)))
+    return hold, table, got
+
+
+def test_a_named_writer_is_handed_on_at_once():
+    hold, table, got = _hold()
+    table.names[b"a"] = "pedal_translation"
+    hold(b"m0", {"gid": b"a"})
+    assert got == [(b"m0", "pedal_translation")] and not hold.held
+
+
+def test_a_message_before_its_writers_name_waits_and_keeps_the_order():
+    hold, table, got = _hold()
+    table.names[b"b"] = "other"
+    hold(b"m0", {"gid": b"a"})                     # name not known yet: held
+    hold(b"m1", {"gid": b"b"})                     # known, but behind a held one: held too
+    hold.flush()
+    assert got == [] and len(hold.held) == 2
+    table.names[b"a"] = "pedal_translation"        # discovery names the writer
+    hold.flush()
+    assert got == [(b"m0", "pedal_translation"), (b"m1", "other")] and not hold.held
+
+
+def test_an_unnamed_writer_is_handed_on_unnamed_after_the_wait(monkeypatch):
+    monkeypatch.setattr(senders, "SENDER_RESOLVE_S", 0.05)
+    hold, table, got = _hold()
+    hold(b"m0", {"gid": b"x"})
+    hold.flush()
+    assert got == []
+    time.sleep(0.06)
+    hold.flush()
+    assert got == [(b"m0", None)]
+
+
+def test_a_flood_from_an_unnamed_writer_is_bounded(monkeypatch):
+    monkeypatch.setattr(senders, "PENDING_MAX", 10)
+    hold, table, got = _hold()
+    for k in range(25):
+        hold(b"m%d" % k, {"gid": b"x"})
+    assert len(hold.held) <= 10
+    assert [raw for raw, _ in got] == [b"m%d" % k for k in range(len(got))]     # oldest first
+    assert all(name is None for _, name in got)
+
+
+def test_the_final_flush_asks_the_graph_afresh_and_hands_on_everything():
+    hold, table, got = _hold()
+    hold(b"m0", {"gid": b"a"})
+    hold(b"m1", {"gid": b"x"})
+    table.names[b"a"] = "pedal_translation"
+    hold.flush(final=True)
+    assert got == [(b"m0", "pedal_translation"), (b"m1", None)] and not hold.held
+    assert table.fresh_calls == 2
