@@ -36,6 +36,8 @@ import threading
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
+from can_remote.websocket import WebsocketClosed  # noqa: E402
+
 from flywheel_hybrid.bus.codec import Codec  # noqa: E402
 from flywheel_hybrid.bus.transport import open_port  # noqa: E402
 from flywheel_hybrid.params import default_config_files  # noqa: E402
@@ -113,7 +115,10 @@ class Listener:
         tick = None
         try:
             while not self.stop.is_set():
-                msg = port.bus.recv(0.1)
+                try:
+                    msg = port.bus.recv(0.1)
+                except WebsocketClosed:           # the hub ends with the ECU, after its results
+                    break
                 if msg is None:
                     continue
                 if msg.arbitration_id == first:

@@ -67,8 +67,8 @@ class BusPort:
         """Leave the bus (and stop the hub this port serves)."""
         try:
             self.bus.shutdown()
-        except OSError:          # the hub closed the connection first (it ends after its results)
-            pass
+        except OSError:          # the hub closed the connection first (it ends after its results):
+            can.BusABC.shutdown(self.bus)       # the connection is gone; mark the bus shut down all the same
         finally:
             if self.server is not None:
                 self.server.shutdown()
