@@ -23,7 +23,7 @@ all: main
 # `pip install -e .` (PEP 660) installs no data_files, so setup.py's install_data puts them into the venv
 # prefix: the ament index entry, share/flywheel_hybrid and lib/flywheel_hybrid/<node>, where
 # `ros2 run flywheel_hybrid <node>` looks (AMENT_PREFIX_PATH=.venv).  They are copies: re-made when they change.
-AMENT_DATA := $(wildcard resource/* resource/nodes/* config/*.yaml launch/*.launch.py msg_defs/*)
+AMENT_DATA := $(wildcard resource/* resource/nodes/* config/*.yaml config/*.dbc config/*.xml launch/*.launch.py msg_defs/*)
 
 $(VENV)/.installed: requirements.txt setup.py setup.cfg package.xml $(AMENT_DATA)
 	$(PYTHON) -m venv $(VENV)

@@ -29,7 +29,7 @@ setup(
     data_files=[
         ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE}"]),
         (f"share/{PACKAGE}", ["package.xml"]),
-        (f"share/{PACKAGE}/config", sorted(glob.glob("config/*.yaml") + glob.glob("config/*.dbc"))),
+        (f"share/{PACKAGE}/config", sorted(glob.glob("config/*.yaml") + glob.glob("config/*.dbc") + glob.glob("config/*.xml"))),
         (f"share/{PACKAGE}/launch", sorted(glob.glob("launch/*.launch.py"))),
         (f"share/{PACKAGE}/msg_defs", sorted(glob.glob("msg_defs/*"))),
         (f"lib/{PACKAGE}", [f"resource/nodes/{n}" for n in NODES]),

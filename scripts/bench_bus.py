@@ -40,6 +40,7 @@ from can_remote.websocket import WebsocketClosed  # noqa: E402
 
 from flywheel_hybrid.bus.codec import Codec  # noqa: E402
 from flywheel_hybrid.bus.transport import open_port  # noqa: E402
+from flywheel_hybrid.ros.dds_profile import use_shipped_profile  # noqa: E402
 from flywheel_hybrid.params import default_config_files  # noqa: E402
 from flywheel_hybrid.ros import contract  # noqa: E402
 from flywheel_hybrid.ros.graph import BUS_PORT_BASE  # noqa: E402
@@ -74,6 +75,7 @@ class Listener:
 
         self.rclpy = rclpy
         self.ctx = rclpy.Context()
+        use_shipped_profile()            # the graph's Fast DDS profile
         rclpy.init(context=self.ctx, domain_id=domain)
         self.node = Node("bench_listener", context=self.ctx)
         self.stamps: dict[str, dict[int, int]] = {t.name: {} for t in TIMED}

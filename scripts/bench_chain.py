@@ -27,6 +27,8 @@ import sys
 import tempfile
 import time
 
+from flywheel_hybrid.ros.dds_profile import use_shipped_profile
+
 HOPS = 5
 WARMUP = 50
 MSG_SIZE = 16
@@ -96,6 +98,7 @@ def hop(index: int, ticks: int, size: int) -> int:
 def chain(ticks: int, domain_id: int, size: int) -> float:
     """ms per tick of one bare-chain run."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
+    use_shipped_profile(env)          # the graph's Fast DDS profile: the two differ only in what runs on it
     cmd = [sys.executable, os.path.abspath(__file__), "--ticks", str(ticks), "--size", str(size), "--hop"]
     procs = [subprocess.Popen(cmd + [str(i)], env=env, stdout=subprocess.PIPE, text=True)
              for i in range(HOPS - 1, -1, -1)]

@@ -8,6 +8,10 @@ launch tests: every test runs once.  ``pytest test`` runs them all in one proces
 """
 import os
 
+from flywheel_hybrid.ros.dds_profile import use_shipped_profile
+
+use_shipped_profile()      # the tests' own participants use the graph's Fast DDS profile too (config/fastdds.xml)
+
 LAUNCH_MODULES = {"test_graph.py", "test_bus_bridge.py", "test_bus_ecu.py", "test_live_view.py",
                   "test_recorder_process.py", "test_ros_install.py",
                   "test_launcher_death.py"}

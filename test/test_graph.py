@@ -228,6 +228,31 @@ def test_lockstep_death_without_respawn_fails_fast_and_safe(short_cycle, tmp_pat
     assert all(c == 0 for c in others.values()), (codes, g["killed_at_stop"], g["failed_at_stop"])
 
 
+@pytest.mark.parametrize("plant,k", [("sim", 31), ("bus", 32)])
+def test_a_node_dead_before_the_graph_is_ready_fails_the_run_at_once(short_cycle, tmp_path, plant, k):
+    """A control node that dies during start-up (here SIGKILLed as soon as it is started; a CI run
+    saw one end with SIGSEGV) ends the run as failed with that reason, without --respawn.  The
+    graph's start-up timeout is longer than the launcher's, so waiting it out would end the run
+    as a launcher timeout instead: the outcome alone shows the plant did not wait."""
+    over = dict(OVERRIDES, graph_start_timeout_s=3600.0)
+
+    def kill(graph):
+        graph.procs["component_controllers"].send_signal(signal.SIGKILL)
+
+    try:
+        g = run_graph("hybrid", short_cycle, False, default_config_files(), over, str(tmp_path / "rec"),
+                      DOMAIN + k, 120.0, on_start=kill, plant=plant)
+    finally:
+        shm_clean()
+    assert g["outcome"] == "failed" and g["exit_code"] == 3, (g["outcome"], g["reason"])
+    assert g["reason"] == "node(s) ['component_controllers'] died before the graph was ready (no --respawn)"
+    assert g["plant"]["ticks"] == 0
+    codes = {n["name"]: n["exit_code"] for n in g["nodes"]}
+    assert codes["component_controllers"] == -signal.SIGKILL
+    others = {n: c for n, c in codes.items() if n not in ("component_controllers", PLANT[plant].node)}
+    assert all(c == 0 for c in others.values()), (codes, g["killed_at_stop"], g["failed_at_stop"])
+
+
 RESPAWN_CASES = [(plant, n, k0 + i) for plant, k0 in (("sim", 7), ("bus", 21)) for i, n in enumerate(CONTROL)]
 
 

@@ -49,7 +49,7 @@ def test_every_node_resolves_where_ros2_run_looks():
         assert os.path.dirname(path) == os.path.join(prefix, "lib", PACKAGE)
         assert not os.path.exists(os.path.join(prefix, "bin", name)), f"generic name {name} in {prefix}/bin"
     share = get_package_share_directory(PACKAGE)
-    for f in ("package.xml", "launch/flywheel_hybrid.launch.py", "config/driveline.yaml"):
+    for f in ("package.xml", "launch/flywheel_hybrid.launch.py", "config/driveline.yaml", "config/fastdds.xml"):
         assert os.path.isfile(os.path.join(share, f)), f
     marker = os.path.join(prefix, "share", "ament_index", "resource_index", "packages", PACKAGE)
     assert os.path.isfile(marker)

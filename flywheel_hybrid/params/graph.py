@@ -34,7 +34,7 @@ class GraphConfig:
     graph_start_timeout_s: float = param(60.0, 's', 1.0, 3600.0,
                                          'assumed',
                                          'Graph start: the plant gives up (state failed) when the graph is not ready '
-                                         'within this time.')
+                                         'within this time (at once when a control node dies before, without respawn).')
     lockstep_timeout_s: float = param(5.0, 's', 0.1, 600.0,
                                       'assumed',
                                       "Lockstep mode: wall time the plant waits for a tick's commands before it goes "

@@ -29,6 +29,7 @@ import time
 
 from flywheel_hybrid.bus.supervised import parent_env
 from flywheel_hybrid.ros import contract
+from flywheel_hybrid.ros.dds_profile import use_shipped_profile
 from flywheel_hybrid.ros.nodes.lifetime import TEARDOWN_CUT_MARK
 
 NODES = contract.GRAPH_NODES
@@ -52,12 +53,16 @@ def log_tail(path: str, lines: int = 60) -> str:
 
 
 def graph_env(domain_id: int) -> dict:
-    """Environment of a graph process: own domain, loopback discovery, ament prefix."""
+    """Environment of a graph process: own domain, loopback discovery, ament prefix, and
+    ``faulthandler`` from the interpreter's start (a crash in a C extension - SIGSEGV, SIGABRT -
+    writes every thread's Python stack to the node's log, also during its imports)."""
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     env["PYTHONUNBUFFERED"] = "1"
+    env["PYTHONFAULTHANDLER"] = "1"
+    use_shipped_profile(env)             # the Fast DDS profile (config/fastdds.xml) unless one is named
     env.update(parent_env())             # a child ends (cleanly) when this launcher goes
     return env
 

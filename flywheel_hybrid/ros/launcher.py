@@ -47,9 +47,12 @@ class Supervisor:
         from rclpy.node import Node
 
         from flywheel_hybrid.ros.nodes.common import Senders, diagnostics_qos
+        from flywheel_hybrid.ros.dds_profile import use_shipped_profile
+        from flywheel_hybrid.ros.nodes.senders import HeldForSender
 
         from rclpy.signals import SignalHandlerOptions
 
+        use_shipped_profile()          # the nodes' Fast DDS profile here too (config/fastdds.xml)
         self.ctx = rclpy.Context()
         # Ctrl-C is the launcher's own (it ends the graph), not rclpy's
         rclpy.init(context=self.ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
@@ -58,15 +61,15 @@ class Supervisor:
         self.senders = Senders(self.node)
         self.health: dict[str, dict] = {}     # node -> its last validated values
         self.seen: dict[str, dict] = {}       # node -> state -> values (every state it reported)
-        self.sub = self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, self._on_diag,
-                                                 diagnostics_qos())
+        self.hold = HeldForSender(self.senders, self._on_diag)    # a status waits for its sender's name
+        self.sub = self.hold.sub = self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                                                 self.hold, diagnostics_qos())
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
 
-    def _on_diag(self, msg, info) -> None:
+    def _on_diag(self, msg, info, sender: str | None) -> None:
         from flywheel_hybrid.ros.nodes.common import node_of_status, status_values
 
-        sender = self.senders.name_of(self.sub, info)
         for st in msg.status:
             node = node_of_status(st)
             if node is None or node != sender or node == contract.SUPERVISOR:
@@ -99,6 +102,7 @@ class Supervisor:
 
     def spin(self, timeout_s: float) -> None:
         self.ex.spin_once(timeout_sec=timeout_s)
+        self.hold.flush()
 
     def close(self) -> None:
         import rclpy
@@ -177,7 +181,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
                     continue
                 dead[name] = now
                 changed = True
-                log(f"[{driveline}] {name} (pid {pid}) exited with code {code} at {now:.2f} s")
+                log(f"[{driveline}] {name} (pid {pid}) exited with code {code}{_signal_name(code)} at {now:.2f} s")
                 if respawn and respawns.get(name, 0) < MAX_RESPAWNS:
                     respawns[name] = respawns.get(name, 0) + 1
                     restarted[name] = graph.start(name).pid
@@ -240,6 +244,16 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
     elif degraded:
         log(f"[{driveline}] graph run done, degraded: {'; '.join(degraded)}")
     return doc
+
+
+def _signal_name(code: int | None) -> str:
+    """`` (SIGSEGV)`` for an exit code that is a signal, else nothing."""
+    if code is None or code >= 0:
+        return ""
+    try:
+        return f" ({signal.Signals(-code).name})"
+    except ValueError:
+        return ""
 
 
 def _read_json(path: str):

@@ -97,8 +97,10 @@ class GraphNode(Node):
         self.dead: set[str] = set()          # control nodes the supervisor reports dead
         self.respawn = False
         self.peers: dict[str, str] = {}      # other nodes -> their last state on /diagnostics
-        self.diag_sub = self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, self._on_diagnostics,
-                                                 diagnostics_qos())
+        diag_hold = HeldForSender(self.senders, self._on_diagnostics)       # a status waits for its sender's name too
+        self.diag_sub = diag_hold.sub = self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
+                                                                 diag_hold, diagnostics_qos())
+        self._held.append(diag_hold)
 
     # -------------------------------------------------------------- parameters
     def full_params(self) -> Params:
@@ -193,9 +195,8 @@ class GraphNode(Node):
             self.get_logger().warning(f"refused input: {reason} (refused so far: {dict(self.refused)})")
             self.status(self.state)
 
-    def _on_diagnostics(self, msg, info) -> None:
+    def _on_diagnostics(self, msg, info, sender: str | None) -> None:
         """Health of the others: a status is taken only from the node it names (never raises)."""
-        sender = self.senders.name_of(self.diag_sub, info)
         for st in msg.status:
             node = node_of_status(st)
             if node is None or node != sender or node == self.get_name():
@@ -222,11 +223,14 @@ class GraphNode(Node):
     def wait_for_graph(self, spinner) -> bool:
         """The plant's start (simulator or bus bridge): wait until this node's edges are matched
         and every other node of the graph has reported ready; logged every 2 s. False when the
-        graph is not ready within ``graph_start_timeout_s`` (``self.graph_wait`` says what is
-        missing) or the node is stopped."""
+        graph is not ready within ``graph_start_timeout_s``, when the supervisor reports a control
+        node dead and no respawn is coming (at once: a node that crashed at start-up ends the run
+        with that reason, not with a timeout), or when the node is stopped; ``self.start_failure``
+        then says why."""
         others = [n for n in self.graph_nodes if n != self.get_name()]
         t0 = time.monotonic()
         logged = -1e9
+        self.start_failure = "stopped before the graph was ready"
         while not self.stop_requested:
             spinner.once(0.02)
             self.health_tick()
@@ -234,12 +238,17 @@ class GraphNode(Node):
             if self.ready and not waiting:
                 self.get_logger().info(f"graph ready after {time.monotonic() - t0:.2f} s: starting tick 0")
                 return True
+            if self.dead and not self.respawn:
+                self.start_failure = f"node(s) {sorted(self.dead)} died before the graph was ready (no --respawn)"
+                self.get_logger().error(self.start_failure)
+                return False
             if time.monotonic() - logged > 2.0:
                 logged = time.monotonic()
                 self.get_logger().info(f"waiting for the graph: nodes not ready {waiting}; "
                                        f"own edges missing {self.missing_edges()}")
             if time.monotonic() - t0 > self.p.graph_start_timeout_s:
-                self.graph_wait = {"nodes_not_ready": waiting, "edges_missing": self.missing_edges()}
+                graph_wait = {"nodes_not_ready": waiting, "edges_missing": self.missing_edges()}
+                self.start_failure = f"graph not ready after {self.p.graph_start_timeout_s} s: {graph_wait}"
                 return False
         return False
 

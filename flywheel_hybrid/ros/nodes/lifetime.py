@@ -11,6 +11,7 @@ from rclpy.signals import SignalHandlerOptions
 
 from flywheel_hybrid.bus.supervised import ExitTimer, end_with_launcher
 from flywheel_hybrid.params import ParameterError
+from flywheel_hybrid.ros.dds_profile import use_shipped_profile
 from flywheel_hybrid.ros.spinner import Spinner
 
 
@@ -29,7 +30,9 @@ def run_node(factory, args=None, loop=None) -> int:
         ``loop(node, spinner)`` replaces the default event loop (the plant's clocked loop);
         its return value is the process exit code.
     """
+    use_shipped_profile()                           # the Fast DDS profile (config/fastdds.xml) unless one is named
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
+    faulthandler.enable(all_threads=True)           # a crash in C code leaves the Python stacks (ros2 run too)
     faulthandler.register(signal.SIGUSR1, all_threads=True)     # stacks to the log on request (Graph.stop)
     node = None
     code = 0

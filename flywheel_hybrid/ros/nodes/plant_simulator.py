@@ -99,8 +99,7 @@ class PlantNode(GraphNode):
         if not self.wait_for_graph(spinner):
             if self.stop_requested:
                 return self.finish("stopped", 0, time.monotonic(), [])
-            return self.finish("failed", 0, time.monotonic(), [],
-                               reason=f"graph not ready after {self.p.graph_start_timeout_s} s: {self.graph_wait}")
+            return self.finish("failed", 0, time.monotonic(), [], reason=self.start_failure)
         self.status("running", ticks=self.n)
         p, dt = self.p, self.dt
         periods = []

@@ -171,8 +171,7 @@ class BridgeNode(GraphNode):
 
     def loop(self, spinner) -> int:
         if not self.wait_for_graph(spinner):
-            reason = f"graph not ready after {self.p.graph_start_timeout_s} s: {getattr(self, 'graph_wait', '')}"
-            write_results(self.p.results_file, {"state": "failed", "ticks": 0, "reason": reason})
+            write_results(self.p.results_file, {"state": "failed", "ticks": 0, "reason": self.start_failure})
             return 0 if self.stop_requested else 3
         self.status("running")
         thread = threading.Thread(target=self.bus_loop, name="bus", daemon=True)
