@@ -13,7 +13,9 @@ on when the listener itself gets to run:
 - ``t_bus(k)`` (``--plant bus``): the time the loopback hub put the last command frame of
   tick k (``FH_Cmd3``, the one that completes the set at the ECU) on the bus; the hub's
   python-can ``virtual`` bus stamps every frame with CLOCK_REALTIME as it takes it, and this
-  listener, a client of the same hub, reads that stamp.
+  listener, a client of the same hub, reads that stamp (it asks the hub for the two command
+  frames it times only, ``open_port(..., ids=...)``, so the hub sends it 2 of the 8 frames of a
+  tick: the benchmark's own share of the machine it measures stays small).
 
 Printed per run and over all runs: ``pedal_to_bus_frame_ms`` = t_bus - t_pedals (**the
 pedal-to-setpoint latency over the bus**: from the driver's pedal message of tick k to the
@@ -113,7 +115,9 @@ class Listener:
                 return
         cmd = Codec().command
         first, last = cmd.messages[0].frame_id, cmd.messages[-1].frame_id
-        port = open_port("remote", channel, 500000)
+        # only the two frames it times: the hub sends this extra client nothing else (it is the
+        # benchmark's own load on the machine it measures)
+        port = open_port("remote", channel, 500000, ids=(first, last))
         tick = None
         try:
             while not self.stop.is_set():

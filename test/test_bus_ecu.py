@@ -232,6 +232,30 @@ def test_bus_log_replay_sends_the_logged_frames_in_order(tmp_path):
     assert [(m.arbitration_id, bytes(m.data)) for m in got] == frames[:5]
 
 
+def test_a_client_that_names_its_ids_gets_only_those_frames_from_the_hub():
+    hub = open_port("remote", f"ws://127.0.0.1:{port_for(5)}/", 500000, serve=True)
+    every = open_port("remote", f"ws://127.0.0.1:{port_for(5)}/", 500000)
+    some = open_port("remote", f"ws://127.0.0.1:{port_for(5)}/", 500000, ids=(0x100, 0x102))
+    frames = CODEC.measurement.encode(7, Driveline(load_params()).measure()) + CODEC.command.encode(
+        7, safe_command(1.0))
+    try:
+        t0 = time.monotonic()
+        while hub.peers() < 2 and time.monotonic() - t0 < 10:
+            time.sleep(0.02)
+        for fid, data in frames + frames:
+            hub.send(fid, data)
+        got_every = [every.bus.recv(5.0) for _ in range(2 * len(frames))]
+        got_some = [some.bus.recv(5.0) for _ in range(4)]
+        extra = some.bus.recv(0.5)
+    finally:
+        some.close()
+        every.close()
+        hub.close()
+    assert [(m.arbitration_id, bytes(m.data)) for m in got_every] == frames + frames
+    wanted = [(fid, data) for fid, data in frames if fid in (0x100, 0x102)]
+    assert [(m.arbitration_id, bytes(m.data)) for m in got_some] == wanted + wanted and extra is None
+
+
 def test_bus_package_imports_no_ros():
     code = ("import sys, flywheel_hybrid.bus.ecu_sim, flywheel_hybrid.bus.buslog; "
             "bad = [m for m in sys.modules if m.split('.')[0] in ('rclpy', 'std_msgs', 'rosgraph_msgs')]; "

@@ -75,7 +75,14 @@ class BusPort:
                 self.server.server_close()
 
 
-def open_port(interface: str, channel: str, bitrate: int, serve: bool = False) -> BusPort:
+def id_filters(ids) -> list[dict] | None:
+    """python-can ``can_filters`` that pass exactly these standard ids (None: every frame)."""
+    if ids is None:
+        return None
+    return [{"can_id": i, "can_mask": 0x7FF, "extended": False} for i in sorted(ids)]
+
+
+def open_port(interface: str, channel: str, bitrate: int, serve: bool = False, ids=None) -> BusPort:
     """Attach to the vehicle bus.
 
     Parameters
@@ -84,11 +91,16 @@ def open_port(interface: str, channel: str, bitrate: int, serve: bool = False) -
         python-can configuration (``bus_interface``, ``bus_channel``, ``bus_bitrate``).
     serve : bool
         ``remote`` only: also serve the loopback hub at ``channel`` and attach to it in-process.
+    ids : iterable of int, optional
+        Receive only frames with these standard ids (python-can ``can_filters``: in the kernel on
+        ``socketcan``; for a ``remote`` client the hub applies them, so the frames left out never
+        cross the websocket).  Default: every frame.
     """
+    filters = id_filters(ids)
     if interface != "remote":
         if serve:
             raise BusConfigError(f"--serve-bus needs bus_interface 'remote', not {interface!r}")
-        return BusPort(can.Bus(interface=interface, channel=channel, bitrate=bitrate))
+        return BusPort(can.Bus(interface=interface, channel=channel, bitrate=bitrate, can_filters=filters))
     host, port = loopback_address(channel)
     if serve:
         from can_remote import RemoteServer
@@ -96,11 +108,14 @@ def open_port(interface: str, channel: str, bitrate: int, serve: bool = False) -
         server = RemoteServer(host=host, port=port, interface="virtual", channel=hub_channel)
         thread = threading.Thread(target=server.serve_forever, name="bus-hub", daemon=True)
         thread.start()
-        return BusPort(can.Bus(interface="virtual", channel=hub_channel, bitrate=bitrate), server, thread)
+        return BusPort(can.Bus(interface="virtual", channel=hub_channel, bitrate=bitrate, can_filters=filters),
+                       server, thread)
     deadline = time.monotonic() + CONNECT_TIMEOUT_S
     while True:
         try:
-            bus = can.Bus(interface="remote", channel=f"ws://{host}:{port}/", bitrate=bitrate)
+            # the configuration goes to the hub, which opens this client's channel with it
+            bus = can.Bus(interface="remote", channel=f"ws://{host}:{port}/", bitrate=bitrate,
+                          **({"can_filters": filters} if filters else {}))
             break
         except (ConnectionError, OSError):
             if time.monotonic() > deadline:
