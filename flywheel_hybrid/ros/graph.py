@@ -22,9 +22,11 @@ import glob
 import json
 import os
 import re
+import select
 import signal
 import subprocess
 import sys
+import threading
 import time
 
 from flywheel_hybrid.bus.supervised import parent_env
@@ -261,3 +263,59 @@ class Graph:
             if h["pid"] in by_pid:
                 h["exit_code"] = by_pid[h["pid"]]
         return codes
+
+
+class ExitWatch:
+    """Wakes the supervisor the moment a process of ``graph`` exits, without polling.
+
+    A thread waits on a Linux pidfd (``os.pidfd_open``) of every process of the graph that has
+    not been reaped; when one becomes readable (the process exited) it calls ``wake()`` (the
+    supervisor's guard condition, which ends its DDS wait).  Processes started later (respawns)
+    are picked up within ``REFRESH_S``; one that exits before then is seen on that refresh, its
+    pidfd readable at once.  ``active`` is False where there are no pidfds (the supervisor then
+    polls every ``POLL_S`` as before).
+    """
+
+    REFRESH_S = 0.1
+
+    def __init__(self, graph: "Graph", wake):
+        self.graph, self.wake = graph, wake
+        self._stop = threading.Event()
+        self.active = hasattr(os, "pidfd_open")
+        self._thread = None
+        if self.active:
+            self._thread = threading.Thread(target=self._run, name="fh.exit.watch", daemon=True)
+            self._thread.start()
+
+    def _run(self) -> None:
+        fds: dict[int, int] = {}            # pid -> pidfd, until that process exited
+        done: set[int] = set()
+        try:
+            while not self._stop.is_set():
+                for proc in list(self.graph.procs.values()):
+                    if proc.pid in fds or proc.pid in done or proc.returncode is not None:
+                        continue
+                    try:
+                        fds[proc.pid] = os.pidfd_open(proc.pid)
+                    except OSError:          # gone (and reaped) already: the supervisor has seen it
+                        done.add(proc.pid)
+                poller = select.poll()
+                for fd in fds.values():
+                    poller.register(fd, select.POLLIN)
+                exited = {fd for fd, _ in poller.poll(1000 * self.REFRESH_S)}
+                for pid, fd in list(fds.items()):
+                    if fd in exited:
+                        os.close(fd)
+                        del fds[pid]
+                        done.add(pid)
+                if exited and not self._stop.is_set():
+                    self.wake()
+        finally:
+            for fd in fds.values():
+                os.close(fd)
+
+    def close(self) -> None:
+        """Stop watching (before the supervisor's node goes)."""
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(2 * self.REFRESH_S + 1.0)

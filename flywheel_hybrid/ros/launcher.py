@@ -26,15 +26,16 @@ import time
 from flywheel_hybrid.model.cycles import load_cycle
 from flywheel_hybrid.params import default_config_files, drivelines, load_from_args, parse_override
 from flywheel_hybrid.ros import contract
-from flywheel_hybrid.ros.graph import (BUS_PORT_BASE, CONTROL_NODES, ECU, NODES, PLANTS, Graph, shm_clean,
-                                       shm_orphans, shm_segments)
+from flywheel_hybrid.ros.graph import (BUS_PORT_BASE, CONTROL_NODES, ECU, NODES, PLANTS, ExitWatch, Graph,
+                                       shm_clean, shm_orphans, shm_segments)
 from flywheel_hybrid.ros.recording import recording_stem
 from flywheel_hybrid.ros.spinner import SPIN_HEALTH_KEYS
 from flywheel_hybrid.studies import report
 
 EXIT_CODES = {"done": 0, "parameter error": 2, "failed": 3, "crashed": 4, "timeout": 5, "stopped": 130}
 MAX_RESPAWNS = 3            # per node and run: a node that keeps dying is not restarted again
-POLL_S = 0.002              # how often the supervisor looks at its processes
+POLL_S = 0.002              # how often the supervisor looks at its processes where it cannot wait for their exits
+WAIT_S = 0.05               # its longest wait otherwise: a process exit (ExitWatch) or a health message ends it
 
 
 class Supervisor:
@@ -64,6 +65,7 @@ class Supervisor:
         self.hold = HeldForSender(self.senders, self._on_diag)    # a status waits for its sender's name
         self.sub = self.hold.sub = self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
                                                                  self.hold, diagnostics_qos())
+        self.wakeup = self.node.create_guard_condition(lambda: None)   # ends a wait: a process exited
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
 
@@ -140,6 +142,8 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
     sup = Supervisor(domain_id, namespace)
     t_start = time.monotonic()
     graph = Graph(domain_id, param_files, params, log_dir, nodes, namespace)
+    watch = ExitWatch(graph, sup.wakeup.trigger)
+    wait_s = WAIT_S if watch.active else POLL_S
     if on_start is not None:
         on_start(graph)
     outcome, reason, plant_code = None, None, None
@@ -161,7 +165,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
             if interrupted:
                 outcome, reason = "stopped", f"signal {interrupted[0]} to the launcher: the graph was ended"
                 break
-            sup.spin(POLL_S)
+            sup.spin(wait_s)
             now = time.monotonic() - t_start
             if not shm_noted and sup.health.get(plant_node, {}).get("state") == "running":
                 graph.note_shm()
@@ -205,6 +209,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
             elif now > timeout_s:
                 outcome, reason = "timeout", f"no result within {timeout_s} s"
     finally:
+        watch.close()
         for s, h in previous.items():
             signal.signal(s, h)
         codes = graph.stop()
