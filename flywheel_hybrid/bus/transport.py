@@ -114,8 +114,7 @@ def open_port(interface: str, channel: str, bitrate: int, serve: bool = False, i
     while True:
         try:
             # the configuration goes to the hub, which opens this client's channel with it
-            bus = can.Bus(interface="remote", channel=f"ws://{host}:{port}/", bitrate=bitrate,
-                          **({"can_filters": filters} if filters else {}))
+            bus = can.Bus(interface="remote", channel=f"ws://{host}:{port}/", bitrate=bitrate, can_filters=filters)
             break
         except (ConnectionError, OSError):
             if time.monotonic() > deadline:

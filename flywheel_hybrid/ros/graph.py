@@ -31,7 +31,6 @@ import time
 
 from flywheel_hybrid.bus.supervised import parent_env
 from flywheel_hybrid.ros import contract
-from flywheel_hybrid.ros.dds_profile import use_shipped_profile
 from flywheel_hybrid.ros.nodes.lifetime import TEARDOWN_CUT_MARK
 
 NODES = contract.GRAPH_NODES
@@ -57,14 +56,14 @@ def log_tail(path: str, lines: int = 60) -> str:
 def graph_env(domain_id: int) -> dict:
     """Environment of a graph process: own domain, loopback discovery, ament prefix, and
     ``faulthandler`` from the interpreter's start (a crash in a C extension - SIGSEGV, SIGABRT -
-    writes every thread's Python stack to the node's log, also during its imports)."""
+    writes every thread's Python stack to the node's log, also during its imports).  The Fast DDS
+    profile is named by each node itself (``run_node``), so ``ros2 run`` gets it too."""
     env = dict(os.environ)
     env["ROS_DOMAIN_ID"] = str(domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     env.setdefault("AMENT_PREFIX_PATH", sys.prefix)
     env["PYTHONUNBUFFERED"] = "1"
     env["PYTHONFAULTHANDLER"] = "1"
-    use_shipped_profile(env)             # the Fast DDS profile (config/fastdds.xml) unless one is named
     env.update(parent_env())             # a child ends (cleanly) when this launcher goes
     return env
 
@@ -265,6 +264,15 @@ class Graph:
         return codes
 
 
+def _pidfds_work() -> bool:
+    """Can this process open a pidfd (Python >= 3.9 on Linux >= 5.3)?"""
+    try:
+        os.close(os.pidfd_open(os.getpid()))
+        return True
+    except (AttributeError, OSError):
+        return False
+
+
 class ExitWatch:
     """Wakes the supervisor the moment a process of ``graph`` exits, without polling.
 
@@ -272,8 +280,8 @@ class ExitWatch:
     not been reaped; when one becomes readable (the process exited) it calls ``wake()`` (the
     supervisor's guard condition, which ends its DDS wait).  Processes started later (respawns)
     are picked up within ``REFRESH_S``; one that exits before then is seen on that refresh, its
-    pidfd readable at once.  ``active`` is False where there are no pidfds (the supervisor then
-    polls every ``POLL_S`` as before).
+    pidfd readable at once.  ``active`` is False where pidfds do not work (no ``os.pidfd_open``,
+    or a kernel before 5.3 refusing it): the supervisor then polls every ``POLL_S`` as before.
     """
 
     REFRESH_S = 0.1
@@ -281,7 +289,7 @@ class ExitWatch:
     def __init__(self, graph: "Graph", wake):
         self.graph, self.wake = graph, wake
         self._stop = threading.Event()
-        self.active = hasattr(os, "pidfd_open")
+        self.active = _pidfds_work()
         self._thread = None
         if self.active:
             self._thread = threading.Thread(target=self._run, name="fh.exit.watch", daemon=True)
