@@ -49,7 +49,6 @@ class Supervisor:
 
         from flywheel_hybrid.ros.nodes.common import Senders, diagnostics_qos
         from flywheel_hybrid.ros.dds_profile import use_shipped_profile
-        from flywheel_hybrid.ros.nodes.senders import HeldForSender
 
         from rclpy.signals import SignalHandlerOptions
 
@@ -62,16 +61,16 @@ class Supervisor:
         self.senders = Senders(self.node)
         self.health: dict[str, dict] = {}     # node -> its last validated values
         self.seen: dict[str, dict] = {}       # node -> state -> values (every state it reported)
-        self.hold = HeldForSender(self.senders, self._on_diag)    # a status waits for its sender's name
-        self.sub = self.hold.sub = self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
-                                                                 self.hold, diagnostics_qos())
+        self.sub = self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, self._on_diag,
+                                                 diagnostics_qos())
         self.wakeup = self.node.create_guard_condition(lambda: None)   # ends a wait: a process exited
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
 
-    def _on_diag(self, msg, info, sender: str | None) -> None:
+    def _on_diag(self, msg, info) -> None:
         from flywheel_hybrid.ros.nodes.common import node_of_status, status_values
 
+        sender = self.senders.name_of(self.sub, info)
         for st in msg.status:
             node = node_of_status(st)
             if node is None or node != sender or node == contract.SUPERVISOR:
@@ -104,7 +103,6 @@ class Supervisor:
 
     def spin(self, timeout_s: float) -> None:
         self.ex.spin_once(timeout_sec=timeout_s)
-        self.hold.flush()
 
     def close(self) -> None:
         import rclpy

@@ -97,10 +97,10 @@ class GraphNode(Node):
         self.dead: set[str] = set()          # control nodes the supervisor reports dead
         self.respawn = False
         self.peers: dict[str, str] = {}      # other nodes -> their last state on /diagnostics
-        diag_hold = HeldForSender(self.senders, self._on_diagnostics)       # a status waits for its sender's name too
-        self.diag_sub = diag_hold.sub = self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name,
-                                                                 diag_hold, diagnostics_qos())
-        self._held.append(diag_hold)
+        # judged at once, not held for the sender's name as control input is: statuses repeat, and a
+        # flood from a writer the graph never names must not delay the supervisor's death report
+        self.diag_sub = self.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, self._on_diagnostics,
+                                                 diagnostics_qos())
 
     # -------------------------------------------------------------- parameters
     def full_params(self) -> Params:
@@ -195,8 +195,9 @@ class GraphNode(Node):
             self.get_logger().warning(f"refused input: {reason} (refused so far: {dict(self.refused)})")
             self.status(self.state)
 
-    def _on_diagnostics(self, msg, info, sender: str | None) -> None:
+    def _on_diagnostics(self, msg, info) -> None:
         """Health of the others: a status is taken only from the node it names (never raises)."""
+        sender = self.senders.name_of(self.diag_sub, info)
         for st in msg.status:
             node = node_of_status(st)
             if node is None or node != sender or node == self.get_name():
