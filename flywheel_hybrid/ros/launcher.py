@@ -36,6 +36,7 @@ EXIT_CODES = {"done": 0, "parameter error": 2, "failed": 3, "crashed": 4, "timeo
 MAX_RESPAWNS = 3            # per node and run: a node that keeps dying is not restarted again
 POLL_S = 0.002              # how often the supervisor looks at its processes where it cannot wait for their exits
 WAIT_S = 0.05               # its longest wait otherwise: a process exit (ExitWatch) or a health message ends it
+REPORT_PERIOD_S = 0.5       # the supervisor repeats its report of dead / gone / degraded nodes this often
 
 
 class Supervisor:
@@ -153,6 +154,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
     events: list[dict] = []
     handled: set[int] = set()
     shm_noted = False
+    last_report = -1e9
     interrupted = []
     previous = {}
     if threading.current_thread() is threading.main_thread():       # signals reach the main thread only
@@ -195,8 +197,11 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
                     changed = True
                     events.append({"t_s": round(now, 3), "node": name, "pid": pid, "back": True})
                     log(f"[{driveline}] {name} is back (pid {pid}) at {now:.2f} s")
-            if changed:
+            # on a change, and again while there is anything to report: a node that has not named the
+            # supervisor yet when the report arrives (a late joiner's history) ignores it, and takes the next
+            if changed or ((dead or gone or degraded) and now - last_report >= REPORT_PERIOD_S):
                 sup.report(sorted(dead), sorted(gone), respawn, respawns, degraded)
+                last_report = now
             plant_proc = graph.procs[plant_node]
             ecu = graph.procs.get(ECU)
             if ecu is not None and ecu.poll() is not None and plant_proc.poll() is None and ecu.returncode != 0:
