@@ -9,8 +9,10 @@ import os
 import random
 import subprocess
 import sys
+import threading
 import time
 
+import can
 import pytest
 
 from flywheel_hybrid.bus import buslog
@@ -230,6 +232,34 @@ def test_bus_log_replay_sends_the_logged_frames_in_order(tmp_path):
         hub.close()
     assert sent == 5
     assert [(m.arbitration_id, bytes(m.data)) for m in got] == frames[:5]
+
+
+@pytest.mark.parametrize("suffix", [".asc", ".blf"])
+def test_a_bus_log_written_from_two_threads_reads_back_every_frame(tmp_path, suffix):
+    """The bridge logs its commands from the ROS thread and the measurements from its bus thread;
+    python-can's writers interleave two threads' lines into frames that cannot be read back."""
+    log = buslog.BusLog(str(tmp_path / ("two" + suffix)))
+    n = 5000
+
+    def write(fid, rx):
+        for i in range(n):
+            log.log(can.Message(arbitration_id=fid, data=i.to_bytes(8, "little"), is_extended_id=False), rx)
+
+    old = sys.getswitchinterval()
+    sys.setswitchinterval(1e-6)                     # hand the GIL over as often as it will go
+    try:
+        threads = [threading.Thread(target=write, args=(fid, fid > 0x200)) for fid in (0x100, 0x204)]
+        for t in threads:
+            t.start()
+        for t in threads:
+            t.join()
+    finally:
+        sys.setswitchinterval(old)
+    log.close()
+    frames = buslog.read(log.path)
+    for fid in (0x100, 0x204):
+        assert [int.from_bytes(m.data, "little") for m in frames if m.arbitration_id == fid] == list(range(n))
+    assert len(frames) == log.count == 2 * n
 
 
 def test_a_client_that_names_its_ids_gets_only_those_frames_from_the_hub():

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import argparse
 import sys
+import threading
 import time
 
 import can
@@ -23,22 +24,30 @@ SUFFIX = {"asc": ".asc", "blf": ".blf"}
 
 
 class BusLog:
-    """Writes frames to an ASC or BLF file (by the file's suffix); ``log(msg, rx)`` per frame."""
+    """Writes frames to an ASC or BLF file (by the file's suffix); ``log(msg, rx)`` per frame.
+
+    Safe to call from several threads (the bridge logs what it sends from its ROS thread and what it
+    receives from its bus thread): python-can's writers are not, and two threads writing one ASC
+    file at once interleave their lines into frames that cannot be read back.
+    """
 
     def __init__(self, path: str):
         self.path = path
         self.writer = can.Logger(path)
         self.count = 0
+        self._lock = threading.Lock()
 
     def log(self, msg: can.Message, rx: bool) -> None:
         """Log one frame (``rx``: received, else sent by this process)."""
         msg.is_rx = rx
-        self.writer.on_message_received(msg)
-        self.count += 1
+        with self._lock:
+            self.writer.on_message_received(msg)
+            self.count += 1
 
     def close(self) -> None:
         """Flush and close the file."""
-        self.writer.stop()
+        with self._lock:
+            self.writer.stop()
 
 
 def read(path: str) -> list[can.Message]:
