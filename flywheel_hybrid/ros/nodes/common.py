@@ -27,6 +27,7 @@ the graph has reported ``ready`` - no fixed sleeps, and every wait is logged.
 from __future__ import annotations
 
 import os
+import threading
 import time
 from collections import Counter
 
@@ -88,6 +89,9 @@ class GraphNode(Node):
         self.ready = False
         self.last_input_s = None
         self._health_extra: dict = {}
+        # the bridge reports from its bus thread too: a periodic status must not put back the state
+        # another thread has just changed (it would report "running" while the ECU is lost)
+        self._status_lock = threading.RLock()
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name, diagnostics_qos())
         self._pubs: list[tuple[contract.Topic, object]] = []
         self._subs: list[tuple[contract.Topic, object]] = []
@@ -193,7 +197,7 @@ class GraphNode(Node):
         if now - self._last_warn > 1.0:
             self._last_warn = now
             self.get_logger().warning(f"refused input: {reason} (refused so far: {dict(self.refused)})")
-            self.status(self.state)
+            self.status()
 
     def _on_diagnostics(self, msg, info) -> None:
         """Health of the others: a status is taken only from the node it names (never raises)."""
@@ -296,8 +300,15 @@ class GraphNode(Node):
     _waiting_logged = 0.0
 
     # -------------------------------------------------------------- health
-    def status(self, state: str, flush: bool = False, **extra) -> None:
-        """Publish this node's health on ``/diagnostics`` (``flush`` waits up to 1 s for delivery)."""
+    def status(self, state: str | None = None, flush: bool = False, **extra) -> None:
+        """Publish this node's health on ``/diagnostics`` (``flush`` waits up to 1 s for delivery);
+        ``state`` None repeats the current one.  Safe to call from several threads."""
+        with self._status_lock:
+            self._status(self.state if state is None else state, extra)
+        if flush:
+            self._diag_pub.wait_for_all_acked(Duration(seconds=1.0))
+
+    def _status(self, state: str, extra: dict) -> None:
         self.state = state
         self._health_extra.update(extra)
         st = DiagnosticStatus(level=LEVEL.get(state, DiagnosticStatus.WARN),
@@ -317,8 +328,6 @@ class GraphNode(Node):
         arr.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(arr)
         self._last_health = time.monotonic()
-        if flush:
-            self._diag_pub.wait_for_all_acked(Duration(seconds=1.0))
 
     _last_health = 0.0
 
@@ -328,7 +337,7 @@ class GraphNode(Node):
         if not self.ready:
             self.check_ready()
         elif time.monotonic() - self._last_health > HEALTH_PERIOD_S:
-            self.status(self.state)
+            self.status()
 
     # -------------------------------------------------------------- real time
     REALTIME_CRITICAL = True       # the recorder is off the critical path and says False

@@ -66,7 +66,7 @@ class TickNode(GraphNode):
                                       f"the deterministic batch loop {tick} ticks")
         elif tick > 0:
             self.get_logger().warning(f"joined the real-time run at tick {tick} with a fresh state")
-        self.status(self.state, joined_at_tick=tick)
+        self.status(joined_at_tick=tick)
 
     def restore(self, core) -> None:
         """Adopt ``core`` (the same component, stepped to the tick this node joins at)."""
