@@ -72,6 +72,13 @@ def _read(path):
             for m in read_ros2_messages(path, topics=control)}
 
 
+def _stamps(path):
+    """(topic, tick) -> (publish time, log time) [ns] of each control message in a recording."""
+    control = ["/" + t.name for t in contract.CONTROL_TOPICS]
+    return {(m.channel.topic[1:], int(m.ros_msg.data[0])): (m.publish_time_ns, m.log_time_ns)
+            for m in read_ros2_messages(path, topics=control)}
+
+
 def _missing(got, published, t_kill):
     return [key for key, (t_pub, vals) in published.items()
             if t_pub < t_kill - AGE_S and got.get(key) != vals]
@@ -121,6 +128,12 @@ def test_sigkilled_recorder_leaves_everything_older_than_1s(tmp_path):
     assert not missing, (seed, run_s, len(missing), missing[:5], report)
     assert report.messages >= old
     assert report.damaged_records == 0 and report.orphan_messages == 0, report
+    # publish time: the writer's stamp (after this process read its clock, before the recorder got it);
+    # log time: when the recorder's middleware received it
+    stamps = _stamps(out)
+    wrong = [(key, t_pub, stamps[key]) for key, (t_pub, _) in published.items()
+             if key in stamps and not int(t_pub * 1e9) - 1_000_000 <= stamps[key][0] < stamps[key][1]]
+    assert not wrong, (len(wrong), wrong[:3])
 
 
 HOSTILE_TICKS = (-math.inf, math.inf, math.nan, 1e12, -1.0, 0.5, 2.0 ** 64)

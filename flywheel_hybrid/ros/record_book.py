@@ -67,17 +67,17 @@ class RecordBook:
     def __init__(self, n_ticks: int):
         self.n_ticks = int(n_ticks)
         self.ticks: dict[str, set[int]] = {t.name: set() for t in contract.CONTROL_TOPICS}
-        self.recv_ns: dict[str, dict[int, int]] = {name: {} for name in _TIMED}
+        self.stamp_ns: dict[str, dict[int, int]] = {name: {} for name in _TIMED}
 
-    def take(self, topic: contract.Topic, data, now_ns: int) -> tuple[int, list[float]]:
+    def take(self, topic: contract.Topic, data, stamp_ns: int) -> tuple[int, list[float]]:
         """Decode (:func:`decode_control`: same ``topic``, ``data``, return value and refusals) and
-        book one raw message of a control topic received at ``now_ns`` [ns]; a refused message
-        books nothing."""
+        book one raw message of a control topic published at ``stamp_ns`` [ns] (the recorder passes
+        the writer's source timestamp); a refused message books nothing."""
         tick, values = decode_control(topic, data, self.n_ticks)
         self.ticks[topic.name].add(tick)
-        timed = self.recv_ns.get(topic.name)
+        timed = self.stamp_ns.get(topic.name)
         if timed is not None:
-            timed[tick] = int(now_ns)
+            timed[tick] = int(stamp_ns)
         return tick, values
 
     def expected(self) -> int:
@@ -108,7 +108,7 @@ class RecordBook:
         missing = {k: max(0, expected - n) for k, n in counts.items()}
         out = {"expected_per_topic": expected, "counts": counts, "missing": missing,
                "missing_total": sum(missing.values())}
-        ped, sp = (self.recv_ns[n] for n in _TIMED)
+        ped, sp = (self.stamp_ns[n] for n in _TIMED)
         lat = sorted((sp[k] - t) * 1e-6 for k, t in ped.items() if k in sp)
         if lat:
             out["pedal_to_setpoint_latency_ms"] = {"p50": lat[len(lat) // 2], "p99": lat[int(0.99 * (len(lat) - 1))],

@@ -13,12 +13,18 @@ Writes into ``record_dir`` (layout: ``flywheel_hybrid.ros.bag``):
   the MCAP holds the message counts and the messages it expected but did not get;
 - ``<run>.csv``: one row per measurement tick (time, speeds, ratio, fuel rate and total);
 - ``<run>.summary.json``: ``mcap``, ``csv``, ``bag`` (paths), counts, missing messages and,
-  in real-time mode, the latency from a tick's pedals to its setpoints as seen here (p50/p99).
+  in real-time mode, the latency from a tick's pedals to its setpoints (p50/p99, publish times).
 
 Expected messages: one per control topic per measurement tick seen (tick 0 .. newest).
-Every message keeps the time the middleware received it (``received_timestamp`` of its message
-info), so the MCAP's log times and the latency figure do not depend on when the recorder, on the
-normal scheduler, got to run.  Every message is written to the MCAP with that time; the books
+Every message keeps two times from its message info, so neither depends on when the recorder, on
+the normal scheduler, got to run: the MCAP's log time is when this process's middleware received it
+(``received_timestamp``), its publish time when the publisher wrote it (``source_timestamp``, the
+writer's CLOCK_REALTIME: one clock on one machine; across machines only as good as their clock
+sync).  The latency figure is a difference of publish times (steering_management writing tick k's
+setpoints minus the driver writing tick k's pedals): the recorder's own receive threads run on the
+normal scheduler, and a difference of its arrival times was measured 1 ms too short at p50 (it
+wakes late and takes pedals and setpoints together; source stamps of the same run gave 1.1-1.5 ms
+where arrival times gave 0.1-0.5 ms).  Every message is written to the MCAP; the books
 (counts, CSV, latency) take only what ``flywheel_hybrid.ros.record_book.RecordBook.take``
 accepts from the topic's contract publisher, and every refusal is counted (``refused`` in the
 recorder's status).  A message that arrives before discovery names its writer waits for the name,
@@ -85,7 +91,7 @@ class RecorderNode(GraphNode):
     def _raw_cb(self, name):
         def cb(data, info):
             if not self.closed:
-                self.mcap.write(name, data, received_ns(info))
+                self.mcap.write(name, data, received_ns(info), published_ns(info))
         return cb
 
     def _take(self, topic, name):
@@ -101,7 +107,7 @@ class RecorderNode(GraphNode):
                 self.refuse(topic.name, f"{topic.name}: sender is not {'/'.join(senders)} (recorded, not counted)")
                 return
             try:
-                _, values = self.book.take(topic, data, received_ns(info))
+                _, values = self.book.take(topic, data, published_ns(info))
             except contract.ContractError as e:
                 self.refuse(topic.name, str(e))
                 return
@@ -152,6 +158,13 @@ def received_ns(info) -> int:
     the middleware leaves it unset."""
     t = info.get("received_timestamp", 0) if info else 0
     return t if t > 0 else time.time_ns()
+
+
+def published_ns(info) -> int:
+    """When the publisher wrote the message [ns, its CLOCK_REALTIME] (``source_timestamp`` of the
+    message info), else when it was received."""
+    t = info.get("source_timestamp", 0) if info else 0
+    return t if t > 0 else received_ns(info)
 
 
 def main(args=None):
