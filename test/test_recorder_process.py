@@ -66,17 +66,18 @@ def _part_files(record_dir):
     return out
 
 
+def _control_messages(path):
+    """(topic, tick) -> the recorded control message (mcap_ros2's, with its publish and log times)."""
+    control = ["/" + t.name for t in contract.CONTROL_TOPICS]
+    return {(m.channel.topic[1:], int(m.ros_msg.data[0])): m for m in read_ros2_messages(path, topics=control)}
+
+
+def _data(messages):
+    return {key: list(m.ros_msg.data) for key, m in messages.items()}
+
+
 def _read(path):
-    control = ["/" + t.name for t in contract.CONTROL_TOPICS]
-    return {(m.channel.topic[1:], int(m.ros_msg.data[0])): list(m.ros_msg.data)
-            for m in read_ros2_messages(path, topics=control)}
-
-
-def _stamps(path):
-    """(topic, tick) -> (publish time, log time) [ns] of each control message in a recording."""
-    control = ["/" + t.name for t in contract.CONTROL_TOPICS]
-    return {(m.channel.topic[1:], int(m.ros_msg.data[0])): (m.publish_time_ns, m.log_time_ns)
-            for m in read_ros2_messages(path, topics=control)}
+    return _data(_control_messages(path))
 
 
 def _missing(got, published, t_kill):
@@ -123,14 +124,15 @@ def test_sigkilled_recorder_leaves_everything_older_than_1s(tmp_path):
         assert report.stop_reason != "data end", (seed, as_written, report)
     else:
         assert not _missing(as_written, published, t_kill), (seed, run_s)
-    got = _read(out)
+    recorded = _control_messages(out)
+    got = _data(recorded)
     missing = _missing(got, published, t_kill)
     assert not missing, (seed, run_s, len(missing), missing[:5], report)
     assert report.messages >= old
     assert report.damaged_records == 0 and report.orphan_messages == 0, report
     # publish time: the writer's stamp (after this process read its clock, before the recorder got it);
     # log time: when the recorder's middleware received it
-    stamps = _stamps(out)
+    stamps = {key: (m.publish_time_ns, m.log_time_ns) for key, m in recorded.items()}
     wrong = [(key, t_pub, stamps[key]) for key, (t_pub, _) in published.items()
              if key in stamps and not int(t_pub * 1e9) - 1_000_000 <= stamps[key][0] < stamps[key][1]]
     assert not wrong, (len(wrong), wrong[:3])

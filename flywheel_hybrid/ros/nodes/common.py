@@ -91,7 +91,7 @@ class GraphNode(Node):
         self._health_extra: dict = {}
         # the bridge reports from its bus thread too: a periodic status must not put back the state
         # another thread has just changed (it would report "running" while the ECU is lost)
-        self._status_lock = threading.RLock()
+        self._status_lock = threading.Lock()
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name, diagnostics_qos())
         self._pubs: list[tuple[contract.Topic, object]] = []
         self._subs: list[tuple[contract.Topic, object]] = []
