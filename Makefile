@@ -16,7 +16,7 @@ export AMENT_PREFIX_PATH := $(abspath $(VENV))
 export PATH := $(abspath $(VENV))/bin:$(PATH)
 OUT    ?= out
 
-.PHONY: all main test colcon-test lint bench bench-realtime-load bench-batch bench-bus bench-strategies bench-sweep bench-chain bench-recording soak bench-pypy pypy-venv studies figures ablation clean print-python
+.PHONY: all main test compiled clean-compiled compiler colcon-test lint bench bench-realtime-load bench-batch bench-cores bench-bus bench-strategies bench-sweep bench-chain bench-recording soak bench-pypy pypy-venv studies figures ablation clean print-python
 
 all: main
 
@@ -43,6 +43,21 @@ $(VENV_PYPY)/.installed: requirements-pypy.txt
 
 pypy-venv: $(VENV_PYPY)/.installed
 
+## the compiled core: the model's modules compiled by mypyc from the same .py files, in place (every run in
+## this tree then uses it; `make clean-compiled` goes back).  Needs a C compiler and the Python headers.
+compiler:
+	command -v gcc >/dev/null || { apt-get update -q && apt-get install -y -q gcc; }
+	test -f "$$($(PYTHON) -c 'import sysconfig; print(sysconfig.get_paths()["include"])')/Python.h" \
+	    || { apt-get update -q && apt-get install -y -q python3-dev; }
+
+compiled: $(VENV)/.installed compiler
+	FLYWHEEL_HYBRID_COMPILE=1 $(PY) setup.py -q build_ext --inplace
+	$(PY) -c "from flywheel_hybrid.model import compiled; print(compiled.status())"
+
+clean-compiled:
+	rm -f flywheel_hybrid/model/*.so
+	rm -rf build/temp.* build/lib.* build/__native*
+
 ## main job: the distributed ECE-15 run of both drivelines, side by side with the batch model
 main: $(VENV)/.installed
 	mkdir -p $(OUT)
@@ -53,7 +68,7 @@ main: $(VENV)/.installed
 
 ## tests: model, contract, inputs, recording, bus, colcon layout, lint (pytest), then the launch tests of
 ## the real graph under colcon (colcon-test).  Each test runs once: `pytest test` alone runs them all too.
-test: $(VENV)/.installed $(VENV_PYPY)/.installed
+test: $(VENV)/.installed $(VENV_PYPY)/.installed compiler
 	FLYWHEEL_HYBRID_PYPY=$(abspath $(VENV_PYPY))/bin/python $(PY) -m pytest -q -p no:cacheprovider -m "not launch" test
 	$(MAKE) colcon-test
 
@@ -79,6 +94,12 @@ bench-realtime-load: $(VENV)/.installed
 
 bench-batch: $(VENV)/.installed
 	$(PY) scripts/bench.py batch --json $(OUT)/bench_batch.json
+
+## the interpreted, the compiled and (when there) the PyPy core side by side; then the sweep on the compiled core
+bench-cores: $(VENV)/.installed compiler
+	$(PY) scripts/bench.py cores --work-dir $(OUT)/bench_cores --json $(OUT)/bench_cores.json \
+	    $$(command -v $(VENV_PYPY)/bin/python >/dev/null && echo --pypy $(abspath $(VENV_PYPY))/bin/python)
+	PYTHONPATH=$(abspath $(OUT))/bench_cores/compiled $(PY) scripts/bench_sweep.py --json $(OUT)/bench_sweep_compiled.json
 
 bench-strategies: $(VENV)/.installed
 	$(PY) scripts/bench_strategies.py

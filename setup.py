@@ -8,6 +8,7 @@ is ``resource/ros2_run_node``, which hands over to its console script ``flywheel
 ``<prefix>/bin`` from pip, next to it from colcon); no generic name such as ``driver`` lands in ``bin``.
 """
 import glob
+import os
 
 from setuptools import find_packages, setup
 
@@ -16,10 +17,28 @@ NODES = ("driver", "pedal_translation", "steering_management", "component_contro
          "plant_simulator", "recorder", "live_view", "vehicle_bus_bridge")
 
 
+# The compiled core (docs/PERFORMANCE.md, "The compiled core"): the modules of the ROS-free model in
+# flywheel_hybrid/model/compiled.py, compiled by mypyc from the very same .py files, when
+# FLYWHEEL_HYBRID_COMPILE=1 (`make compiled`).  Without it (the default) nothing is compiled.
+
+
+def compiled_core() -> list:
+    """The compiled core's extension modules, or none unless FLYWHEEL_HYBRID_COMPILE=1."""
+    if os.environ.get("FLYWHEEL_HYBRID_COMPILE", "0") != "1":
+        return []
+    from mypyc.build import mypycify
+
+    from flywheel_hybrid.model import compiled          # the list of modules: one place
+    return mypycify([f"{PACKAGE}/model/{m}.py" for m in compiled.MODULES], opt_level="3",
+                    group_name=compiled.GROUP)
+
+
 def console_script(node: str) -> str:
     """The console script a node's ``lib/flywheel_hybrid/<node>`` wrapper runs (resource/ros2_run_node)."""
     return "flywheel-hybrid-" + node.replace("_", "-")
 
+
+EXT_MODULES = compiled_core()
 
 setup(
     name=PACKAGE,
@@ -34,8 +53,9 @@ setup(
         (f"share/{PACKAGE}/msg_defs", sorted(glob.glob("msg_defs/*"))),
         (f"lib/{PACKAGE}", [f"resource/nodes/{n}" for n in NODES]),
     ],
+    ext_modules=EXT_MODULES,
     install_requires=["setuptools"],
-    zip_safe=True,
+    zip_safe=not EXT_MODULES,
     maintainer="flywheel_hybrid maintainers",
     maintainer_email="maintainers@flywheel-hybrid.org",
     description="Flywheel hybrid CVT driveline as distributed ROS 2 controller nodes",

@@ -19,6 +19,14 @@ The ``graph`` part imports rclpy (through the launcher) only when it runs.
 20) and once with the normal scheduler (0): period jitter, late and safe-state ticks, latency, and
 the CPU time the hypervisor stole during each run (``cpu_steal_s``, from ``/proc/stat``).
 
+    python scripts/bench.py cores [--rounds 3] [--pypy PATH] [--work-dir out/bench_cores] --json out/bench_cores.json
+
+``cores``: the interpreted and the compiled core side by side (``flywheel_hybrid/model/compiled.py``):
+two copies of this tree's package are made under ``--work-dir`` (one built by mypyc, which needs
+a C compiler: ``make compiler``), and each runs ``batch`` in its own process, in turn in each of
+``--rounds`` rounds (and the PyPy interpreter ``--pypy`` names, on the interpreted copy).  Printed:
+each core's ECE-15 run time per round, their medians, the ratios, and which modules each ran compiled.
+
 Where the batch time goes (profiling aids that print numbers, for work on the core):
 
     python scripts/bench.py opcodes [--driveline hybrid]
@@ -41,6 +49,7 @@ import statistics
 import sys
 import time
 
+from flywheel_hybrid.model.compiled import status as compiled_status
 from flywheel_hybrid.model.cycles import load_cycle
 from flywheel_hybrid.model.sim import run
 from flywheel_hybrid.params import load_params
@@ -63,6 +72,48 @@ def bench_batch(repeats: int = 7) -> dict:
             out["ece15_first_run_s"] = times[0]
         out[f"ece15_{dl}_run_s"] = statistics.median(times)
     out["realtime_factor"] = cycle.duration_s / out["ece15_hybrid_run_s"]
+    out["core"] = compiled_status()
+    return out
+
+
+def bench_cores(rounds: int, repeats: int, pypy: str | None, work_dir: str) -> dict:
+    import subprocess
+    import tempfile
+
+    from flywheel_hybrid.model import compiled
+
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    os.makedirs(work_dir, exist_ok=True)
+    t = time.perf_counter()
+    copies = {"interpreted": compiled.build_copy(os.path.join(work_dir, "interpreted"), repo, compiled=False)}
+    copies["compiled"] = compiled.build_copy(os.path.join(work_dir, "compiled"), repo, compiled=True)
+    out: dict = {"build_s": time.perf_counter() - t, "rounds": rounds, "repeats_per_round": repeats,
+                 "cores": {}}
+    runs = [("interpreted", sys.executable, copies["interpreted"]), ("compiled", sys.executable, copies["compiled"])]
+    if pypy:
+        runs.append(("pypy", pypy, copies["interpreted"]))
+    script = os.path.join(repo, "scripts", "bench.py")
+    for _ in range(rounds):
+        for name, python, copy_dir in runs:
+            with tempfile.NamedTemporaryFile(suffix=".json") as tmp:
+                env = dict(os.environ, PYTHONPATH=copy_dir)
+                env.pop("FLYWHEEL_HYBRID_COMPILE", None)
+                subprocess.run([python, script, "batch", "--repeats", str(repeats), "--json", tmp.name],
+                               cwd=copy_dir, env=env, check=True, stdout=subprocess.DEVNULL)
+                with open(tmp.name, encoding="utf-8") as f:
+                    res = json.load(f)
+            want = "interpreted" if name == "pypy" else name
+            if res["core"]["core"] != want:                 # the copy must run the core it is named for
+                raise RuntimeError(f"{name}: ran the {res['core']['core']} core ({copy_dir})")
+            c = out["cores"].setdefault(name, {"python": res["python"], "core": res.get("core"),
+                                               "ece15_hybrid_run_s": [], "ece15_direct_run_s": []})
+            c["ece15_hybrid_run_s"].append(res["ece15_hybrid_run_s"])
+            c["ece15_direct_run_s"].append(res["ece15_direct_run_s"])
+    for c in out["cores"].values():
+        for k in ("ece15_hybrid_run_s", "ece15_direct_run_s"):
+            c[k + "_median"] = statistics.median(c[k])
+    base = out["cores"]["interpreted"]["ece15_hybrid_run_s_median"]
+    out["speedup_vs_interpreted"] = {n: base / c["ece15_hybrid_run_s_median"] for n, c in out["cores"].items()}
     return out
 
 
@@ -230,16 +281,21 @@ def bench_realtime_load(realtime_cycle: str, record_dir: str) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(prog="python scripts/bench.py", description=__doc__,
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
-    ap.add_argument("what", choices=("batch", "graph", "realtime-load", "opcodes", "interleave"))
+    ap.add_argument("what", choices=("batch", "cores", "graph", "realtime-load", "opcodes", "interleave"))
     ap.add_argument("--driveline", choices=("hybrid", "direct"), default="hybrid",
                     help="opcodes / interleave: which driveline")
     ap.add_argument("--json", help="write the numbers here")
     ap.add_argument("--repeats", type=int, default=7)
+    ap.add_argument("--rounds", type=int, default=3, help="cores: rounds of the cores in turn")
+    ap.add_argument("--pypy", help="cores: a PyPy interpreter to run beside them (the interpreted copy)")
+    ap.add_argument("--work-dir", default=os.path.join("out", "bench_cores"), help="cores: where the copies go")
     ap.add_argument("--realtime-cycle", default="ece15")
     ap.add_argument("--record-dir", default=os.path.join("out", "bench_recordings"))
     a = ap.parse_args(argv)
     if a.what == "batch":
         res = bench_batch(a.repeats)
+    elif a.what == "cores":
+        res = bench_cores(a.rounds, a.repeats, a.pypy, a.work_dir)
     elif a.what == "graph":
         res = bench_graph(a.realtime_cycle, a.record_dir)
     elif a.what == "realtime-load":

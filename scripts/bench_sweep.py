@@ -2,6 +2,10 @@
 
     python scripts/bench_sweep.py [--variants 24] [--repeats 3] [--json out/bench_sweep.json]
                                   [--fastsim-python /path/to/venv/bin/python]
+    PYTHONPATH=out/bench_cores/compiled python scripts/bench_sweep.py ...    # on the compiled core
+
+The model core it runs (``core``, and ``worker_cores`` of the Dask workers) is printed: the one this
+tree imports (``make compiled`` builds the compiled core in place), or the copy ``PYTHONPATH`` names.
 
 The same sweep (``--variants`` flywheel-inertia variants of the hybrid on ECE-15) runs
 serially in this process, on a LocalCluster (127.0.0.1, dashboard off) of one and on one of two
@@ -76,6 +80,11 @@ def fastsim_anywhere(variants: int, repeats: int, python: str | None) -> dict | 
     return json.loads(out.stdout.strip().splitlines()[-1])
 
 
+def _core() -> str:
+    from flywheel_hybrid.model import compiled
+    return compiled.status()["core"]
+
+
 def project_bench(variants: int, repeats: int) -> dict:
     """runs/s of the same sweep serial, on 1 and on 2 LocalCluster workers; tables compared."""
     from flywheel_hybrid.params import load_params
@@ -85,7 +94,7 @@ def project_bench(variants: int, repeats: int) -> dict:
     base = load_params(overrides={"driveline": "hybrid"})
     vs = grid_variants([Axis("flywheel_inertia_kg_m2", 0.6, 2.4, variants)])
     sweep(base, vs[:1], ["ece15"], ["hybrid"], progress=False)           # engine map of this process
-    out = {"variants": variants, "cycle": "ece15", "cpu_count": os.cpu_count()}
+    out = {"variants": variants, "cycle": "ece15", "cpu_count": os.cpu_count(), "core": _core()}
     # the three run in turn in every repeat (the machine's speed drifts: a block of serial repeats
     # followed by a block of Dask repeats would put that drift into the ratios)
     walls = {"serial": [], "dask_1": [], "dask_2": []}
@@ -95,6 +104,9 @@ def project_bench(variants: int, repeats: int) -> dict:
         executors = {"dask_1": ex1, "dask_2": ex2}
         for n, ex in ((1, ex1), (2, ex2)):
             sweep(base, vs[:n], ["ece15"], ["hybrid"], ex, batch_size=1, progress=False)     # warm-up
+        # the model core each worker imports (the compiled one when this tree has it built, or when
+        # PYTHONPATH names a compiled copy: scripts/bench.py cores makes one under out/bench_cores)
+        out["worker_cores"] = sorted(set(ex1.client.run(_core).values()) | set(ex2.client.run(_core).values()))
         for _ in range(repeats):
             serial_rows, wall = sweep(base, vs, ["ece15"], ["hybrid"], progress=False)
             walls["serial"].append(wall)

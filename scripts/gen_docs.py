@@ -1,5 +1,6 @@
 #!/usr/bin/env python3
-"""Regenerate the generated files: ``msg_defs/``, ``docs/PARAMETERS.md`` and ``config/driveline.yaml``.
+"""Regenerate the generated files: ``msg_defs/``, ``docs/PARAMETERS.md``, ``config/driveline.yaml`` and
+``flywheel_hybrid/model/param_types.py``.
 
     python scripts/gen_docs.py
 """
@@ -10,7 +11,7 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 sys.path.insert(0, ROOT)
 
 from flywheel_hybrid.ros.msg_defs_text import render_all  # noqa: E402
-from flywheel_hybrid.params import config_yaml, schema_markdown  # noqa: E402
+from flywheel_hybrid.params import config_yaml, param_types_py, schema_markdown  # noqa: E402
 
 
 def main() -> None:
@@ -23,7 +24,9 @@ def main() -> None:
         f.write(schema_markdown())
     with open(os.path.join(ROOT, "config", "driveline.yaml"), "w", encoding="utf-8") as f:
         f.write(config_yaml())
-    print("wrote msg_defs/, docs/PARAMETERS.md and config/driveline.yaml")
+    with open(os.path.join(ROOT, "flywheel_hybrid", "model", "param_types.py"), "w", encoding="utf-8") as f:
+        f.write(param_types_py())
+    print("wrote msg_defs/, docs/PARAMETERS.md, config/driveline.yaml and flywheel_hybrid/model/param_types.py")
 
 
 if __name__ == "__main__":

@@ -80,3 +80,9 @@ def test_shipped_parameter_file_is_generated_from_the_schema():
     with open(os.path.join(ROOT, "config", "driveline.yaml"), encoding="utf-8") as f:
         assert f.read() == config_yaml(), "config/driveline.yaml drifted from flywheel_hybrid/params/: " \
                                           "run scripts/gen_docs.py"
+
+
+def test_the_model_s_typed_parameter_view_is_generated_from_the_schema():
+    from flywheel_hybrid.params import param_types_py
+    with open(os.path.join(ROOT, "flywheel_hybrid", "model", "param_types.py"), encoding="utf-8") as f:
+        assert f.read() == param_types_py(), "flywheel_hybrid/model/param_types.py drifted: run scripts/gen_docs.py"

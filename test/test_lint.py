@@ -12,6 +12,14 @@ def test_flake8_clean():
     assert r.returncode == 0, r.stdout + r.stderr
 
 
+def test_the_model_core_type_checks():
+    """mypy over the ROS-free model: mypyc compiles only code that type-checks (``make compiled``)."""
+    r = subprocess.run([sys.executable, "-m", "mypy", "--no-incremental", "flywheel_hybrid/model"], cwd=ROOT,
+                       capture_output=True, text=True)
+    assert r.returncode == 0, r.stdout + r.stderr
+    assert "no issues found" in r.stdout, r.stdout
+
+
 def test_public_core_functions_have_docstrings():
     """numpydoc-style: the core's public callables say what they take (python-control practice)."""
     import inspect

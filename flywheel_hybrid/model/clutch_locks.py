@@ -15,8 +15,33 @@ does this; it uses the driveline's state (``w_e, w_p, w_f, w_w, i, l1, l2, l3``)
 from __future__ import annotations
 
 
+from flywheel_hybrid.model.param_types import ParamSet
+
+
 class PrimaryGroup:
     """Inertia of the primary group, clutch locks, the slip-end lock check and the speed limits."""
+
+    # The driveline state, inertias, ratios and limits this part works on (set by Driveline).
+    p: ParamSet
+    w_e: float
+    w_p: float
+    w_f: float
+    w_w: float
+    i: float
+    l1: bool
+    l2: bool
+    l3: bool
+    j_e: float
+    j_f: float
+    j_p0: float
+    j_w: float
+    i_f: float
+    fd: float
+    hybrid: bool
+    book: dict[str, float]
+    engine_limit_rad_s: float
+    flywheel_limit_rad_s: float
+    limit_breaches: int
 
     def _primary_group_inertia(self, l1: bool, l2: bool) -> float:
         """Inertia of the primary with the engine (C1) and the flywheel (C2) if locked [kg m^2]."""

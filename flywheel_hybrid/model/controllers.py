@@ -16,6 +16,7 @@ C3 (and C1, C2) open so no torque reaches the wheels, ratio held, no brake.
 from __future__ import annotations
 
 from flywheel_hybrid.model.engine import EngineMap, flywheel_gear_ratio
+from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.safety import CommandGate
 from flywheel_hybrid.model.signals import ActuatorCommand, Measurement, Setpoints
 
@@ -36,7 +37,7 @@ class ComponentControllers:
         Shared engine map (for the flywheel gear ratio i_f; built from ``p`` when omitted).
     """
 
-    def __init__(self, p, engine: EngineMap | None = None):
+    def __init__(self, p: ParamSet, engine: EngineMap | None = None):
         self.p = p
         self.gate = CommandGate.from_params(p, flywheel_gear_ratio(p, engine or EngineMap.shared(p)))
         self.ratio_cmd = p.cvt_ratio_min

@@ -8,12 +8,14 @@ speed is interpolated linearly, as the regulations prescribe.
 from __future__ import annotations
 
 import csv
+import importlib.resources
 import math
 import os
 from math import trunc
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
-CYCLE_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), "data", "cycles")
+# found through the package, not this module's __file__: in the compiled core that is not the source path
+CYCLE_DIR = os.path.join(str(importlib.resources.files("flywheel_hybrid")), "data", "cycles")
 SHIPPED = ("ece15", "nedc", "udds", "hwfet", "us06", "wltc_class3b")
 
 
@@ -38,6 +40,13 @@ class Cycle:
     name: str
     t_s: tuple
     v_mps: tuple
+    # derived in __post_init__ (not part of the value: no init, repr or compare)
+    _uniform_1hz: bool = field(init=False, repr=False, compare=False)
+    _t_first: float = field(init=False, repr=False, compare=False)
+    _t_last: float = field(init=False, repr=False, compare=False)
+    _dt: tuple = field(init=False, repr=False, compare=False)
+    _dv: tuple = field(init=False, repr=False, compare=False)
+    _unit_grid: bool = field(init=False, repr=False, compare=False)
 
     @property
     def duration_s(self) -> float:
@@ -69,6 +78,10 @@ class Cycle:
             i = _search(ts, t)
         f = (t - ts[i]) / self._dt[i]
         return self.v_mps[i] + f * self._dv[i]
+
+    def __reduce__(self):
+        """Pickled as its value (Dask ships cycles to its workers); the derived fields are made again."""
+        return (Cycle, (self.name, self.t_s, self.v_mps))
 
     def __post_init__(self):
         t, v = self.t_s, self.v_mps
@@ -114,7 +127,8 @@ def load_cycle(name_or_path: str) -> Cycle:
             raise CycleError(f"cycle '{name_or_path}': neither a shipped cycle {list(SHIPPED)}"
                              " nor a readable CSV file")
     name = os.path.splitext(os.path.basename(path))[0]
-    ts, vs = [], []
+    ts: list[float] = []
+    vs: list[float] = []
     try:
         with open(path, newline="", encoding="utf-8-sig") as f:      # -sig: a BOM is not part of the header
             rows = list(csv.reader(f))

@@ -10,6 +10,7 @@ road load (an informed driver); everything the driveline loses is made up by the
 from __future__ import annotations
 
 from flywheel_hybrid.model.cycles import Cycle
+from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.pedal import PedalMap
 from flywheel_hybrid.model.constants import G_M_S2
 from flywheel_hybrid.model.signals import Pedals
@@ -20,7 +21,7 @@ HOLD_BRAKE = 0.3
 class Driver:
     """Cycle-following driver: ``step(t_s, v_m_s) -> Pedals``."""
 
-    def __init__(self, p, cycle: Cycle, pedal_map: PedalMap | None = None):
+    def __init__(self, p: ParamSet, cycle: Cycle, pedal_map: PedalMap | None = None):
         self.cycle = cycle
         self.map = pedal_map or PedalMap(p)
         r = p.wheel_radius_m

@@ -25,6 +25,7 @@ from __future__ import annotations
 import numpy as np
 
 from flywheel_hybrid.model.engine import EngineMap, _bilinear
+from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.tables import Table2D
 
 #: the torque table spans these multiples of ``s_best`` and is this fine [-]
@@ -45,7 +46,7 @@ class EcmsPolicy:
         The engine map the strategy uses.
     """
 
-    def __init__(self, p, engine: EngineMap):
+    def __init__(self, p: ParamSet, engine: EngineMap):
         self.engine = engine
         self.s_best_g_j = engine.line.min_bsfc_g_kwh / 3.6e6
         self._f0 = p.ecms_equivalence_factor * self.s_best_g_j
@@ -55,7 +56,7 @@ class EcmsPolicy:
         self.s_g_j = self._f0
         self._torque, self._h = self._tables(p)
 
-    def _tables(self, p) -> tuple[Table2D, Table2D]:
+    def _tables(self, p: ParamSet) -> tuple[Table2D, Table2D]:
         """``T*(w, sigma)`` [Nm] and ``H*(w, sigma)`` [g/s] on an even grid, ``s = sigma s_best``."""
         sp = np.asarray(p.engine_map_speed_rad_s, float)
         tg = np.asarray(p.engine_map_torque_nm, float)
@@ -71,7 +72,8 @@ class EcmsPolicy:
         k = np.argmin(h, axis=2)
         t_best = np.take_along_axis(tq[:, None, :].repeat(len(sig), 1), k[..., None], 2)[..., 0]
         h_best = np.take_along_axis(h, k[..., None], 2)[..., 0]
-        return Table2D(ws, sig, t_best.ravel()), Table2D(ws, sig, h_best.ravel())
+        ws_l, sig_l = ws.tolist(), sig.tolist()
+        return Table2D(ws_l, sig_l, t_best.ravel().tolist()), Table2D(ws_l, sig_l, h_best.ravel().tolist())
 
     def _sigma(self, w_f: float) -> float:
         """``s / s_best`` at flywheel speed ``w_f`` [rad/s]."""

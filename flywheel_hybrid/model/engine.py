@@ -18,6 +18,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.tables import Table1D, Table2D
 
 
@@ -68,7 +69,7 @@ class EngineMap:
     """
 
     @classmethod
-    def shared(cls, p) -> "EngineMap":
+    def shared(cls, p: ParamSet) -> "EngineMap":
         """The map for ``p``, derived once per distinct set of :data:`MAP_PARAMETERS` values.
 
         Deriving Gamma and the best range costs about 10 ms; a parameter sweep that leaves the
@@ -83,7 +84,7 @@ class EngineMap:
             engine = _SHARED[key] = cls(p)
         return engine
 
-    def __init__(self, p):
+    def __init__(self, p: ParamSet):
         speeds = p.engine_map_speed_rad_s
         scale = p.fuel_map_scale
         self._fuel = Table2D(speeds, p.engine_map_torque_nm, [scale * v for v in p.engine_map_fuel_g_s])
@@ -93,11 +94,11 @@ class EngineMap:
         self.speed_min_rad_s = float(speeds[0])
         self.speed_max_rad_s = float(speeds[-1])
         self.line = self._derive_line(p.engine_best_range_bsfc_tolerance)
-        self.gamma = Table1D(self.line.speed_rad_s, self.line.torque_nm)
+        self.gamma = Table1D(self.line.speed_rad_s.tolist(), self.line.torque_nm.tolist())
         # w*(P): fuel-optimal speed for a power (direct driveline, eq. 10 with J_f = 0).
         p_even = np.linspace(self.line.power_w[0], self.line.power_w[-1], 281)
-        self.optimal_speed_for_power = Table1D(p_even, np.interp(p_even, self.line.power_w,
-                                                                 self.line.speed_rad_s))
+        self.optimal_speed_for_power = Table1D(p_even.tolist(), np.interp(p_even, self.line.power_w,
+                                                                          self.line.speed_rad_s).tolist())
 
     def fuel_g_s(self, speed_rad_s: float, torque_nm: float) -> float:
         """Fuel rate of the running engine [g/s], never below the idle fuel.
@@ -158,7 +159,7 @@ def _bilinear(x, y, z, xq, yq):
     return a + fu * (b - a)
 
 
-def flywheel_gear_ratio(p, engine: "EngineMap") -> float:
+def flywheel_gear_ratio(p: ParamSet, engine: "EngineMap") -> float:
     """i_f: derived (seed III: w_f^min at the start of the best range) or the parameter."""
     if p.derive_flywheel_gear_ratio:
         return p.flywheel_min_speed_rad_s / engine.line.best_range_rad_s[0]

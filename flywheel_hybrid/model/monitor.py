@@ -17,9 +17,11 @@ state, so both report the same figures to the bit.  It tracks
 from __future__ import annotations
 
 import math
+from typing import Any
 
 from flywheel_hybrid.model.constants import G_M_S2
 from flywheel_hybrid.model.cycles import Cycle
+from flywheel_hybrid.model.param_types import ParamSet
 
 
 class RunMonitor:
@@ -38,7 +40,7 @@ class RunMonitor:
         Flywheel speed at the start of the run [rad/s] (0 for the direct driveline).
     """
 
-    def __init__(self, p, cycle: Cycle, dt_s: float, w_f0_rad_s: float):
+    def __init__(self, p: ParamSet, cycle: Cycle, dt_s: float, w_f0_rad_s: float):
         self.p = p
         self.cycle = cycle
         self.dt_s = dt_s
@@ -99,7 +101,7 @@ class RunMonitor:
             Time [s], vehicle speed [m/s], flywheel and engine speed [rad/s] after the last step.
         """
         dt = self.dt_s
-        out = {
+        out: dict[str, Any] = {
             "trace_miss_s": self.miss_ticks * dt,
             "trace_miss_longest_s": self.longest_miss_ticks * dt,
             "flywheel_speed_min_rad_s": min(self.w_f_min, w_f_rad_s) if self.hybrid else None,
@@ -144,7 +146,7 @@ def _finite(x: float) -> float | None:
     return x if math.isfinite(x) else None
 
 
-def drive_quality(p, samples: list[tuple[float, float, float]]) -> dict:
+def drive_quality(p: ParamSet, samples: list[tuple[float, float, float]]) -> dict:
     """SAE J2951 (Jan 2014) drive-quality metrics of a driven trace against its target.
 
     Definitions as J2951 gives them (see also the summary in UN GTR 15 "drive trace
@@ -193,7 +195,7 @@ def drive_quality(p, samples: list[tuple[float, float, float]]) -> dict:
             "rms_speed_error_km_h": 3.6 * rmsse}
 
 
-def judge(p, dq: dict, longest_miss_s: float) -> dict:
+def judge(p: ParamSet, dq: dict, longest_miss_s: float) -> dict:
     """Add ``within_tolerance`` and ``reasons`` to drive-quality metrics.
 
     Limits (parameters): ER, DR and EER within +-``drive_quality_rating_limit_pct``; IWR in

@@ -1,6 +1,7 @@
 """Driveline parts without state of their own: variator efficiency, clutch friction, eq. (2) (ROS-free)."""
 from __future__ import annotations
 
+from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.tables import Table2D
 
 #: slip over which a clutch's friction torque goes smoothly through zero [rad/s]
@@ -43,7 +44,7 @@ class CvtEfficiency:
         ``cvt_lossless`` (efficiency 1).
     """
 
-    def __init__(self, p):
+    def __init__(self, p: ParamSet):
         self._t = Table2D(p.cvt_eff_torque_nm, p.cvt_eff_ratio, p.cvt_eff_table)
         self.lossless = p.cvt_lossless
 
@@ -54,7 +55,7 @@ class CvtEfficiency:
         return self._t(abs(torque_nm), ratio)
 
 
-def flywheel_loss_line(p) -> tuple[float, float]:
+def flywheel_loss_line(p: ParamSet) -> tuple[float, float]:
     """The flywheel's power loss line ``P = a + b w_f`` through its losses at w_f^min and w_f^max (seed IV).
 
     Parameters

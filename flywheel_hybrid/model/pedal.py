@@ -10,13 +10,14 @@ Out-of-range pedals are refused by the signal validation before they get here.
 """
 from __future__ import annotations
 
+from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.signals import Pedals, WheelDemand
 
 
 class PedalMap:
     """Pedals + speed -> :class:`WheelDemand`, and its inverse for the driver model."""
 
-    def __init__(self, p):
+    def __init__(self, p: ParamSet):
         self.f_drive = p.pedal_max_drive_force_n
         self.p_drive = p.pedal_max_drive_power_w
         self.f_brake = p.pedal_max_brake_force_n

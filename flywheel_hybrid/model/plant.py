@@ -29,11 +29,10 @@ batch runner and the plant node call exactly these.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 from flywheel_hybrid.model.constants import G_M_S2
 from flywheel_hybrid.model.engine import EngineMap, flywheel_gear_ratio
 from flywheel_hybrid.model.clutch_locks import PrimaryGroup
+from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.parts import (CvtEfficiency, clutch_friction_torque, flywheel_loss_line,
                                          wheel_acceleration_eq2)
 from flywheel_hybrid.model.signals import ActuatorCommand, Measurement
@@ -50,20 +49,21 @@ C3_BREAK_MARGIN = 1.0001            # a locked C3 slips once its torque exceeds 
 STALL_GRACE_S = 0.5                 # an engine that has run this long can stall
 
 
-@dataclass
 class StepTorques:
     """The torques [Nm] and fuel rate [g/s] of one step, evaluated at the step's start state."""
 
-    fuel_rate_g_s: float
-    engine: float
-    flywheel_loss: float
-    pump: float
-    c1: float
-    c2: float
-    c3: float
-    aero: float
-    rolling: float
-    brake: float
+    def __init__(self, fuel_rate_g_s: float, engine: float, flywheel_loss: float, pump: float, c1: float,
+                 c2: float, c3: float, aero: float, rolling: float, brake: float) -> None:
+        self.fuel_rate_g_s = fuel_rate_g_s
+        self.engine = engine
+        self.flywheel_loss = flywheel_loss
+        self.pump = pump
+        self.c1 = c1
+        self.c2 = c2
+        self.c3 = c3
+        self.aero = aero
+        self.rolling = rolling
+        self.brake = brake
 
 
 class Driveline(PrimaryGroup):
@@ -77,7 +77,7 @@ class Driveline(PrimaryGroup):
         Shared engine map (built from ``p`` when omitted).
     """
 
-    def __init__(self, p, engine: EngineMap | None = None):
+    def __init__(self, p: ParamSet, engine: EngineMap | None = None):
         self.p = p
         self.engine = engine or EngineMap(p)
         self.cvt_eta = CvtEfficiency(p)

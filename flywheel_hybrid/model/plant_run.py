@@ -11,6 +11,7 @@ from __future__ import annotations
 from flywheel_hybrid.model.controllers import safe_command
 from flywheel_hybrid.model.cycles import Cycle, load_cycle
 from flywheel_hybrid.model.monitor import RunMonitor
+from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.plant import Driveline
 from flywheel_hybrid.model.sim import n_ticks, summarise
 from flywheel_hybrid.model.signals import ActuatorCommand, Measurement
@@ -19,7 +20,7 @@ from flywheel_hybrid.model.signals import ActuatorCommand, Measurement
 class PlantRun:
     """The driveline, its cycle (``p.cycle`` unless given), tick count and run monitor."""
 
-    def __init__(self, p, cycle: Cycle | None = None):
+    def __init__(self, p: ParamSet, cycle: Cycle | None = None):
         self.p = p
         self.cycle = load_cycle(p.cycle) if cycle is None else cycle
         self.dt_s = p.control_period_s

@@ -19,6 +19,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.signals import Measurement, Setpoints
 
 
@@ -48,7 +49,7 @@ class CommandGate:
     counts: dict = field(default_factory=lambda: {"rev_limit": 0, "flywheel_guard": 0, "c2_gate": 0})
 
     @classmethod
-    def from_params(cls, p, flywheel_gear_ratio: float) -> "CommandGate":
+    def from_params(cls, p: ParamSet, flywheel_gear_ratio: float) -> "CommandGate":
         """The gate of parameter set ``p`` (see the module docstring for the parameters)."""
         return cls(float(p.engine_map_speed_rad_s[-1]), p.engine_rev_limit_band_rad_s,
                    p.flywheel_max_speed_rad_s * (1.0 + p.flywheel_overspeed_margin),

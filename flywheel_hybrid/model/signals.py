@@ -10,7 +10,7 @@ non-finite, out-of-range or wrongly sized input with a reason.
 from __future__ import annotations
 
 import math
-from typing import Iterable, NamedTuple, Sequence
+from typing import ClassVar, NamedTuple, Sequence
 
 
 class Field(NamedTuple):
@@ -28,10 +28,15 @@ class SignalError(ValueError):
 
 
 class Signal:
-    """Base of the signal records; subclasses set ``FIELDS``."""
+    """Base of the signal records.
 
-    FIELDS: tuple[Field, ...] = ()
-    __slots__ = ()
+    A record is a class of floats: its constructor takes the elements positionally in contract
+    order (what the type checker and the compiled core see; a plain ``__init__`` compiles to native
+    code, where a dataclass's generated one would stay interpreted), and ``FIELDS`` says for each
+    its name, unit, range and meaning (the contract), checked at import against the constructor.
+    """
+
+    FIELDS: ClassVar[tuple[Field, ...]] = ()
 
     def to_list(self) -> list[float]:
         """Values in contract order."""
@@ -68,24 +73,48 @@ class Signal:
     def __eq__(self, other) -> bool:
         return type(self) is type(other) and self.to_list() == other.to_list()
 
+    def __reduce__(self):
+        """Pickled as its values in contract order (the compiled core's records have no default pickling)."""
+        return (type(self), tuple(self.to_list()))
+
 
 _INF = math.inf
 
 
-def _signal(name: str, doc: str, fields: Iterable[Field]) -> type:
-    """Make a Signal subclass with a positional ``__init__`` in contract order (fast: the
-    control loop builds several records per tick)."""
-    fields = tuple(fields)
-    names = [f.name for f in fields]
-    src = (f"def __init__(self, {', '.join(names)}):\n"
-           + "".join(f"    self.{n} = {n}\n" for n in names))
-    ns: dict = {}
-    exec(src, ns)  # noqa: S102 - generated from the fixed field names above
-    return type(name, (Signal,), {"FIELDS": fields, "__slots__": tuple(names), "__doc__": doc,
-                                  "__init__": ns["__init__"]})
+def _contract(record: type, fields: tuple[Field, ...]) -> tuple[Field, ...]:
+    """A record's ``FIELDS``, checked against its constructor: the i-th positional value must land
+    in the element ``FIELDS[i]`` names (so the two declarations cannot drift apart)."""
+    probe = record(*(float(i) for i in range(len(fields))))
+    for i, f in enumerate(fields):
+        if getattr(probe, f.name, None) != float(i):
+            raise TypeError(f"{record.__name__}: positional value {i} is not the element {f.name!r} of its FIELDS")
+    return fields
 
 
-Measurement = _signal("Measurement", "What the driveline (plant or vehicle bus) reports each tick.", (
+class Measurement(Signal):
+    """What the driveline (plant or vehicle bus) reports each tick."""
+
+    def __init__(self, t_s: float, engine_speed_rad_s: float, primary_speed_rad_s: float,
+                 secondary_speed_rad_s: float, flywheel_speed_rad_s: float, wheel_speed_rad_s: float,
+                 vehicle_speed_m_s: float, cvt_ratio: float, fuel_rate_g_s: float, fuel_used_g: float,
+                 engine_on: float, c1_locked: float, c2_locked: float, c3_locked: float) -> None:
+        self.t_s = t_s
+        self.engine_speed_rad_s = engine_speed_rad_s
+        self.primary_speed_rad_s = primary_speed_rad_s
+        self.secondary_speed_rad_s = secondary_speed_rad_s
+        self.flywheel_speed_rad_s = flywheel_speed_rad_s
+        self.wheel_speed_rad_s = wheel_speed_rad_s
+        self.vehicle_speed_m_s = vehicle_speed_m_s
+        self.cvt_ratio = cvt_ratio
+        self.fuel_rate_g_s = fuel_rate_g_s
+        self.fuel_used_g = fuel_used_g
+        self.engine_on = engine_on
+        self.c1_locked = c1_locked
+        self.c2_locked = c2_locked
+        self.c3_locked = c3_locked
+
+
+Measurement.FIELDS = _contract(Measurement, (
     Field("t_s", "s", 0.0, _INF, "time of the sample"),
     Field("engine_speed_rad_s", "rad/s", 0.0, 2000.0, "engine speed w_e"),
     Field("primary_speed_rad_s", "rad/s", 0.0, 2000.0, "CVT primary speed w_p"),
@@ -102,17 +131,55 @@ Measurement = _signal("Measurement", "What the driveline (plant or vehicle bus) 
     Field("c3_locked", "-", 0.0, 1.0, "1 = C3 closed without slip"),
 ))
 
-Pedals = _signal("Pedals", "Driver's pedal positions.", (
+
+class Pedals(Signal):
+    """Driver's pedal positions."""
+
+    def __init__(self, drive_pedal: float, brake_pedal: float) -> None:
+        self.drive_pedal = drive_pedal
+        self.brake_pedal = brake_pedal
+
+
+Pedals.FIELDS = _contract(Pedals, (
     Field("drive_pedal", "-", 0.0, 1.0, "drive pedal alpha, 0 = released, 1 = floored"),
     Field("brake_pedal", "-", 0.0, 1.0, "brake pedal beta, 0 = released, 1 = floored"),
 ))
 
-WheelDemand = _signal("WheelDemand", "Pedal translation output, eq. (6).", (
+
+class WheelDemand(Signal):
+    """Pedal translation output, eq. (6)."""
+
+    def __init__(self, power_w: float, torque_nm: float) -> None:
+        self.power_w = power_w
+        self.torque_nm = torque_nm
+
+
+WheelDemand.FIELDS = _contract(WheelDemand, (
     Field("power_w", "W", -1.0e6, 1.0e6, "desired wheel power P_wd"),
     Field("torque_nm", "Nm", -2.0e4, 2.0e4, "desired wheel torque (P_wd / w_w; defined at standstill)"),
 ))
 
-Setpoints = _signal("Setpoints", "Steering management output, eqs. (9)-(11) and the clutch table.", (
+
+class Setpoints(Signal):
+    """Steering management output, eqs. (9)-(11) and the clutch table."""
+
+    def __init__(self, cvt_ratio: float, engine_torque_nm: float, engine_speed_target_rad_s: float, engine_on: float,
+                 c1: float, c2: float, c3: float, c3_torque_nm: float, brake_torque_nm: float, mode: float,
+                 primary_speed_target_rad_s: float) -> None:
+        self.cvt_ratio = cvt_ratio
+        self.engine_torque_nm = engine_torque_nm
+        self.engine_speed_target_rad_s = engine_speed_target_rad_s
+        self.engine_on = engine_on
+        self.c1 = c1
+        self.c2 = c2
+        self.c3 = c3
+        self.c3_torque_nm = c3_torque_nm
+        self.brake_torque_nm = brake_torque_nm
+        self.mode = mode
+        self.primary_speed_target_rad_s = primary_speed_target_rad_s
+
+
+Setpoints.FIELDS = _contract(Setpoints, (
     Field("cvt_ratio", "-", 0.01, 10.0, "desired CVT ratio i_CVT,d, eq. (11)"),
     Field("engine_torque_nm", "Nm", -1000.0, 1000.0, "engine torque setpoint (Gamma(w_p) when hybrid)"),
     Field("engine_speed_target_rad_s", "rad/s", 0.0, 2000.0, "engine speed to hold (0 = torque control)"),
@@ -126,7 +193,22 @@ Setpoints = _signal("Setpoints", "Steering management output, eqs. (9)-(11) and 
     Field("primary_speed_target_rad_s", "rad/s", 0.0, 2000.0, "w_p,d solved from eq. (10)"),
 ))
 
-ActuatorCommand = _signal("ActuatorCommand", "Component controllers' commands: what a real driveline takes.", (
+
+class ActuatorCommand(Signal):
+    """Component controllers' commands: what a real driveline takes."""
+
+    def __init__(self, engine_on: float, engine_torque_nm: float, cvt_ratio: float, c1_torque_nm: float,
+                 c2_torque_nm: float, c3_torque_nm: float, brake_torque_nm: float) -> None:
+        self.engine_on = engine_on
+        self.engine_torque_nm = engine_torque_nm
+        self.cvt_ratio = cvt_ratio
+        self.c1_torque_nm = c1_torque_nm
+        self.c2_torque_nm = c2_torque_nm
+        self.c3_torque_nm = c3_torque_nm
+        self.brake_torque_nm = brake_torque_nm
+
+
+ActuatorCommand.FIELDS = _contract(ActuatorCommand, (
     Field("engine_on", "-", 0.0, 1.0, "1 = run the engine (start if stopped)"),
     Field("engine_torque_nm", "Nm", -1000.0, 1000.0, "engine brake torque command (<= 0: overrun)"),
     Field("cvt_ratio", "-", 0.01, 10.0, "variator ratio command"),
@@ -135,5 +217,6 @@ ActuatorCommand = _signal("ActuatorCommand", "Component controllers' commands: w
     Field("c3_torque_nm", "Nm", 0.0, 5000.0, "C3 torque capacity (0 = open)"),
     Field("brake_torque_nm", "Nm", 0.0, 1.0e5, "friction brake torque at the wheels"),
 ))
+
 
 ALL_SIGNALS = (Measurement, Pedals, WheelDemand, Setpoints, ActuatorCommand)

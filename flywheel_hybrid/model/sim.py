@@ -14,12 +14,14 @@ so batch and lockstep-distributed runs agree to the bit when given the same para
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Any
 
 from flywheel_hybrid.model.controllers import ComponentControllers
 from flywheel_hybrid.model.cycles import Cycle, load_cycle
 from flywheel_hybrid.model.driver import Driver
 from flywheel_hybrid.model.engine import EngineMap
 from flywheel_hybrid.model.monitor import RunMonitor
+from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.pedal import PedalMap
 from flywheel_hybrid.model.plant import Driveline
 from flywheel_hybrid.model.strategy import SteeringManagement
@@ -33,7 +35,7 @@ HISTORY_KEYS = ("t_s", "v_ref_m_s", "v_m_s", "flywheel_speed_rad_s", "engine_spe
 class Loop:
     """The closed loop's components, built from one parameter set."""
 
-    p: object
+    p: ParamSet
     cycle: Cycle
     engine: EngineMap = field(init=False)
     plant: Driveline = field(init=False)
@@ -41,7 +43,7 @@ class Loop:
     pedal_map: PedalMap = field(init=False)
     steering: SteeringManagement = field(init=False)
     controllers: ComponentControllers = field(init=False)
-    interface: object = None
+    interface: Any = None
 
     def __post_init__(self):
         self.engine = EngineMap.shared(self.p)
@@ -84,7 +86,7 @@ def n_ticks(cycle: Cycle, dt_s: float) -> int:
     return int(round(cycle.duration_s / dt_s))
 
 
-def run(p, cycle: Cycle | str | None = None, history: bool = True, interface=None) -> dict:
+def run(p: ParamSet, cycle: Cycle | str | None = None, history: bool = True, interface=None) -> dict:
     """Run one driveline (``p.driveline``) over a cycle and return its results.
 
     Parameters
@@ -113,8 +115,8 @@ def run(p, cycle: Cycle | str | None = None, history: bool = True, interface=Non
     n = n_ticks(cycle, dt)
     mon = RunMonitor(p, cycle, dt, plant.w_f)
     mon_tick = mon.tick
-    hist = {k: [] for k in HISTORY_KEYS} if history else None
-    appends = tuple(hist[k].append for k in HISTORY_KEYS) if history else ()
+    hist: dict[str, list[float]] = {k: [] for k in HISTORY_KEYS}
+    appends = tuple(hist[k].append for k in HISTORY_KEYS)
     for _ in range(n):
         m, ped, dem, sp = loop.tick(dt)
         v = m.vehicle_speed_m_s
@@ -127,12 +129,12 @@ def run(p, cycle: Cycle | str | None = None, history: bool = True, interface=Non
                                           dem.power_w)):
                 add(val)
     res = summarise(p, cycle, plant, mon)
-    if hist is not None:
+    if history:
         res["history"] = hist
     return res
 
 
-def summarise(p, cycle: Cycle, plant: Driveline, monitor: RunMonitor) -> dict:
+def summarise(p: ParamSet, cycle: Cycle, plant: Driveline, monitor: RunMonitor) -> dict:
     """Results of a finished (or stopped) run.
 
     Fuel per distance is per distance *driven* (``plant.distance_m``), not per the cycle's
@@ -179,7 +181,7 @@ def _per_100km(p, distance_m: float):
     return lambda fuel_g: fuel_g / 1000.0 / p.fuel_density_kg_l / (distance_m / 1000.0) * 100.0
 
 
-def charge_correction(p, plant: Driveline, books: dict) -> dict:
+def charge_correction(p: ParamSet, plant: Driveline, books: dict) -> dict:
     """Fuel that the flywheel's stored-energy change would cost (or save) at the engine's efficiency.
 
     ``fuel_g = -1/2 J_f (w_end^2 - w_start^2) / (eta_e LHV)``, ``eta_e`` = the run's mean

@@ -25,9 +25,12 @@ Second strategy (``hybrid_strategy: ecms``)
 """
 from __future__ import annotations
 
+from typing import Callable
+
 from flywheel_hybrid.model.ecms import EcmsPolicy
 from flywheel_hybrid.model.engine import EngineMap, flywheel_gear_ratio
 from flywheel_hybrid.model.modes import Mode
+from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.signals import Measurement, Setpoints, WheelDemand
 
 SYNC_TOL_RAD_S = 2.0       # engine-primary speed match before C1 is asked to close
@@ -53,7 +56,7 @@ class SteeringManagement:
         Shared engine map.
     """
 
-    def __init__(self, p, engine: EngineMap | None = None):
+    def __init__(self, p: ParamSet, engine: EngineMap | None = None):
         self.p = p
         self.engine = engine or EngineMap(p)
         self.hybrid = p.driveline == "hybrid"
@@ -70,7 +73,7 @@ class SteeringManagement:
         self.w_pd = 0.0
         self._gamma = self.engine.gamma
         #: the coupled engine's torque line of eq. (10): Gamma (eq. 9), or the ECMS torque
-        self._line = self._gamma
+        self._line: Callable[[float], float] = self._gamma     # the engine's torque line now
         self._ecms = EcmsPolicy(p, self.engine) if (self.hybrid and p.hybrid_strategy == "ecms") else None
         self._forced = False
         self._w_opt = self.engine.optimal_speed_for_power
@@ -246,6 +249,7 @@ class SteeringManagement:
         ``w_f^max`` and never started while the driver brakes (``power_w`` < 0).
         """
         ecms = self._ecms
+        assert ecms is not None                 # called only when the strategy is ECMS
         ecms.update(w_f)
         if w_f <= self._w_f_min or low:
             self._forced = True

@@ -22,11 +22,11 @@ This package imports no ROS package.
 from flywheel_hybrid.params.core import (CONFIG_DIR_CANDIDATES, ParamView, Params, config_dir, config_dirs,
                                          default_config_files, drivelines, load_from_args, load_params, map_file_path,
                                          parse_override, read_map_file, read_param_file)
-from flywheel_hybrid.params.docs import config_yaml, schema_markdown
+from flywheel_hybrid.params.docs import config_yaml, param_types_py, schema_markdown
 from flywheel_hybrid.params.schema import COMPONENTS, MAP_TABLES, SCHEMA, SPECS, component_names
 from flywheel_hybrid.params.spec import ParameterError, ParamSpec, check_value, param, yaml_load
 
 __all__ = ["CONFIG_DIR_CANDIDATES", "COMPONENTS", "MAP_TABLES", "SCHEMA", "SPECS", "ParamSpec", "ParamView",
            "ParameterError", "Params", "check_value", "component_names", "config_dir", "config_dirs", "config_yaml",
            "default_config_files", "drivelines", "load_from_args", "load_params", "map_file_path", "param",
-           "parse_override", "read_map_file", "read_param_file", "schema_markdown", "yaml_load"]
+           "param_types_py", "parse_override", "read_map_file", "read_param_file", "schema_markdown", "yaml_load"]

@@ -64,3 +64,32 @@ def config_yaml() -> str:
             if s.component == name and not s.map_file:
                 lines.append(f"    {s.name}: {_yaml_value(s)}  # [{s.unit}] {s.source}")
     return "\n".join(lines) + "\n"
+
+
+_PY_TYPES = {"double": "float", "int": "int", "bool": "bool", "string": "str", "double_array": "tuple[float, ...]"}
+
+
+def param_types_py() -> str:
+    """``flywheel_hybrid/model/param_types.py``: the parameter set's attributes with their types, for the model.
+
+    The model core takes its parameter set as this protocol, so the type checker, and the compiled
+    core with it, knows each ``p.<name>`` read is a float (or int, bool, str, tuple of floats)
+    instead of an untyped attribute.  Generated from the schema by ``scripts/gen_docs.py``.
+    """
+    lines = ['"""The parameter set as the model core sees it: every parameter and its type (ROS-free).',
+             "",
+             "Generated from the parameter schema (``flywheel_hybrid/params``) by ``scripts/gen_docs.py``;",
+             "do not edit.  :class:`flywheel_hybrid.params.Params` provides these attributes; the model",
+             "annotates its parameter sets with :class:`ParamSet` so that ``p.<name>`` has its type.",
+             '"""',
+             "from __future__ import annotations",
+             "",
+             "from typing import Protocol",
+             "",
+             "",
+             "class ParamSet(Protocol):",
+             '    """The attributes of a parameter set (units and ranges: docs/PARAMETERS.md)."""',
+             ""]
+    for spec in sorted(SCHEMA, key=lambda s: s.name):
+        lines.append(f"    {spec.name}: {_PY_TYPES[spec.kind]}")
+    return "\n".join(lines) + "\n"

@@ -24,6 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from flywheel_hybrid.model import compiled
 from flywheel_hybrid.model.cycles import Cycle, load_cycle
 from flywheel_hybrid.model.sim import run
 from flywheel_hybrid.params import SPECS, ParameterError, Params
@@ -260,6 +261,8 @@ def summarise_sweep(rows: list[dict], param_names: list[str], design: dict, wall
                        "ok": len(rows) - len(failed), "failed": len(failed)},
             "failures": [{k: r[k] for k in ID_COLUMNS} | {n: r.get(n) for n in param_names} for r in failed],
             "wall_s": wall_s, "runs_per_s": len(rows) / wall_s if wall_s > 0 else None, "workers": workers,
+            # the model core of this process (a LocalCluster's workers import the same package)
+            "core": compiled.status(),
             "best": best_rows(rows, param_names)}
 
 
@@ -299,7 +302,10 @@ def report_best(summary: dict) -> None:
     """Print the counts and the best variant of each cycle x driveline."""
     c = summary["counts"]
     print(f"{c['runs']} runs ({c['variants']} variants), {c['ok']} ok, {c['failed']} failed, "
-          f"{summary['wall_s']:.1f} s, {summary['runs_per_s']:.1f} runs/s on {summary['workers']} worker(s)")
+          f"{summary['wall_s']:.1f} s, {summary['runs_per_s']:.1f} runs/s on {summary['workers']} worker(s), "
+          f"{summary['core']['core']} model core")
+    if summary["core"]["core"] != "compiled":
+        print("  (`make compiled` builds the compiled core: the same results, several times faster)")
     for b in summary["best"]:
         if b.get("fuel") is None:
             print(f"  {b['cycle']} {b['driveline']}: no successful run")
