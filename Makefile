@@ -56,7 +56,7 @@ compiled: $(VENV)/.installed compiler
 
 clean-compiled:
 	rm -f flywheel_hybrid/model/*.so
-	rm -rf build/temp.* build/lib.* build/__native*
+	rm -rf build
 
 ## main job: the distributed ECE-15 run of both drivelines, side by side with the batch model
 main: $(VENV)/.installed

@@ -21,23 +21,27 @@ def test_the_model_core_type_checks():
 
 
 def test_public_core_functions_have_docstrings():
-    """numpydoc-style: the core's public callables say what they take (python-control practice)."""
-    import inspect
+    """numpydoc-style: the core's public callables say what they take (python-control practice).
 
-    import flywheel_hybrid.model.engine as engine
-    import flywheel_hybrid.model.plant as plant
-    import flywheel_hybrid.model.sim as sim
-    import flywheel_hybrid.model.strategy as strategy
+    Read from the source, not from the imported objects: the compiled core's classes carry no
+    docstrings, and the check is about the code either way.
+    """
+    import ast
+
     missing = []
-    for mod in (engine, plant, sim, strategy):
-        for name, obj in vars(mod).items():
-            if name.startswith("_") or getattr(obj, "__module__", None) != mod.__name__:
+    for name in ("engine", "plant", "sim", "strategy"):
+        path = os.path.join(ROOT, "flywheel_hybrid", "model", name + ".py")
+        with open(path, encoding="utf-8") as f:
+            tree = ast.parse(f.read(), path)
+        for node in tree.body:
+            if not isinstance(node, (ast.FunctionDef, ast.ClassDef)) or node.name.startswith("_"):
                 continue
-            if inspect.isfunction(obj) or inspect.isclass(obj):
-                if not (obj.__doc__ or "").strip():
-                    missing.append(f"{mod.__name__}.{name}")
-                if inspect.isclass(obj):
-                    for m, f in vars(obj).items():
-                        if inspect.isfunction(f) and not m.startswith("_") and not (f.__doc__ or "").strip():
-                            missing.append(f"{mod.__name__}.{name}.{m}")
+            if not (ast.get_docstring(node) or "").strip():
+                missing.append(f"{name}.{node.name}")
+            if isinstance(node, ast.ClassDef):
+                for m in node.body:
+                    if isinstance(m, ast.FunctionDef) and not m.name.startswith("_") \
+                            and not (ast.get_docstring(m) or "").strip():
+                        missing.append(f"{name}.{node.name}.{m.name}")
+    assert len(tree.body) > 5                      # the files were read and parsed
     assert not missing, missing
