@@ -231,8 +231,12 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
     time.sleep(0.2)
     cut = graph.teardown_cut()
     own_at_exit = shm_orphans(graph.shm_own)
-    if own_at_exit and (cut or events):
-        shm_clean()                          # SIGKILLed or watchdog-ended nodes leave theirs
+    if own_at_exit:
+        # SIGKILLed or watchdog-ended nodes leave theirs; and Fast DDS itself can leave a port file
+        # of the run's domain when its participants exit together (seen once in CI after a clean
+        # run, mapped by no process).  The clean removes only files no live process owns; what it
+        # removed stays counted in shm_segments_at_exit.
+        shm_clean()
     own_left = shm_orphans(graph.shm_own)
     recording = _read_json(os.path.join(record_dir, recording_stem(driveline, cycle_name, namespace)
                                         + ".summary.json"))
