@@ -74,9 +74,8 @@ def _first_difference(a, b, path="") -> str | None:
             if d:
                 return d
         return None
-    if isinstance(a, float):
-        same = a == b or (a != a and b != b)            # NaN equals NaN here; 0.0 vs -0.0 differ by repr
-        return None if same and repr(a) == repr(b) else f"{path}: {a!r} vs {b!r}"
+    if isinstance(a, float):                           # repr round-trips exactly: NaN equals NaN, 0.0 is not -0.0
+        return None if repr(a) == repr(b) else f"{path}: {a!r} vs {b!r}"
     return None if a == b else f"{path}: {a!r} vs {b!r}"
 
 
