@@ -12,7 +12,10 @@ serially in this process, on a LocalCluster (127.0.0.1, dashboard off) of one an
 worker processes, the three in turn in each of ``--repeats`` rounds; cluster start-up and one
 warm-up batch per worker (the engine map each process derives once) are outside the timed part.
 Printed: runs/s of each at its best round and at its median round, every wall time (the machine
-is shared), the ratios of both, and whether every table equals the serial one.
+is shared), the ratios of both, and whether every table equals the serial one.  Beside them, in the
+same rounds, the sweep split over one and over two plain worker processes without Dask
+(``concurrent.futures``, spawned and warmed up the same way): how far this machine itself scales two
+busy processes, which bounds what any 2-worker figure can show.
 
 FASTSim (an optional benchmark extra, never a dependency of the package) runs when it is
 importable here or in the interpreter ``--fastsim-python`` names: one ECE-15 run of its
@@ -85,8 +88,38 @@ def _core() -> str:
     return compiled.status()["core"]
 
 
+_BASE = None
+
+
+def _plain_sweep(variants: list[dict]) -> int:
+    """Run ``variants`` serially in this (pool) process; the number of runs (the plain-process baseline)."""
+    global _BASE
+    from flywheel_hybrid.params import load_params
+    from flywheel_hybrid.studies.sweep import sweep
+
+    if _BASE is None:
+        _BASE = load_params(overrides={"driveline": "hybrid"})
+    rows, _ = sweep(_BASE, variants, ["ece15"], ["hybrid"], progress=False)
+    return len(rows)
+
+
+def _plain_processes(pool, vs: list[dict], n: int) -> float:
+    """Wall time of the sweep split into ``n`` equal parts on ``n`` plain pool processes (no Dask)."""
+    parts = [vs[i::n] for i in range(n)]
+    t0 = time.perf_counter()
+    done = sum(f.result() for f in [pool.submit(_plain_sweep, part) for part in parts])
+    wall = time.perf_counter() - t0
+    if done != len(vs):
+        raise RuntimeError(f"plain processes ran {done} of {len(vs)} runs")
+    return wall
+
+
 def project_bench(variants: int, repeats: int) -> dict:
-    """runs/s of the same sweep serial, on 1 and on 2 LocalCluster workers; tables compared."""
+    """runs/s of the same sweep serial, on 1 and on 2 LocalCluster workers (tables compared), and on
+    1 and 2 plain processes without Dask (the machine's own scaling of two busy processes)."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
     from flywheel_hybrid.params import load_params
     from flywheel_hybrid.studies.executors import DaskExecutor
     from flywheel_hybrid.studies.sweep import Axis, grid_variants, sweep
@@ -97,13 +130,18 @@ def project_bench(variants: int, repeats: int) -> dict:
     out = {"variants": variants, "cycle": "ece15", "cpu_count": os.cpu_count(), "core": _core()}
     # the three run in turn in every repeat (the machine's speed drifts: a block of serial repeats
     # followed by a block of Dask repeats would put that drift into the ratios)
-    walls = {"serial": [], "dask_1": [], "dask_2": []}
+    walls: dict[str, list[float]] = {"serial": [], "dask_1": [], "dask_2": [], "processes_1": [], "processes_2": []}
     same = {"dask_1": True, "dask_2": True}
     serial_rows = None
-    with DaskExecutor(workers=1, host="127.0.0.1") as ex1, DaskExecutor(workers=2, host="127.0.0.1") as ex2:
+    spawn = multiprocessing.get_context("spawn")
+    with DaskExecutor(workers=1, host="127.0.0.1") as ex1, DaskExecutor(workers=2, host="127.0.0.1") as ex2, \
+            ProcessPoolExecutor(1, mp_context=spawn) as pool1, ProcessPoolExecutor(2, mp_context=spawn) as pool2:
         executors = {"dask_1": ex1, "dask_2": ex2}
         for n, ex in ((1, ex1), (2, ex2)):
             sweep(base, vs[:n], ["ece15"], ["hybrid"], ex, batch_size=1, progress=False)     # warm-up
+        pools = {1: pool1, 2: pool2}
+        for n, pool in pools.items():
+            _plain_processes(pool, vs[:n], n)                                               # warm-up
         # the model core each worker imports (the compiled one when this tree has it built, or when
         # PYTHONPATH names a compiled copy: scripts/bench.py cores makes one under out/bench_cores)
         out["worker_cores"] = sorted(set(ex1.client.run(_core).values()) | set(ex2.client.run(_core).values()))
@@ -114,6 +152,8 @@ def project_bench(variants: int, repeats: int) -> dict:
                 rows, wall = sweep(base, vs, ["ece15"], ["hybrid"], ex, progress=False)
                 walls[name].append(wall)
                 same[name] = same[name] and rows == serial_rows
+            for n, pool in pools.items():
+                walls[f"processes_{n}"].append(_plain_processes(pool, vs, n))
     for name, w in walls.items():
         out[name] = {"runs_per_s": variants / min(w), "runs_per_s_median": variants / statistics.median(w),
                      "wall_s_all": w}
@@ -144,6 +184,9 @@ def main(argv=None) -> int:
         print(f"  dask {n} worker(s) {r:8.2f} runs/s  (walls {', '.join(f'{w:.2f}' for w in d['wall_s_all'])} s)"
               f"  table equals serial: {d['equals_serial']}")
     print(f"  ratios: dask-2 / dask-1 = {d2 / d1:.2f}, dask-2 / serial = {d2 / s:.2f}, dask-1 / serial = {d1 / s:.2f}")
+    p1, p2 = doc["processes_1"]["runs_per_s"], doc["processes_2"]["runs_per_s"]
+    print(f"  plain processes, no Dask: 1 {p1:8.2f} runs/s, 2 {p2:8.2f} runs/s; 2 / 1 = {p2 / p1:.2f} "
+          f"(how this machine scales two busy processes: the bound of the Dask ratio)")
     m = {k: doc[k]["runs_per_s_median"] for k in ("serial", "dask_1", "dask_2")}
     print(f"  ratios of the median rounds: dask-2 / dask-1 = {m['dask_2'] / m['dask_1']:.2f}, "
           f"dask-2 / serial = {m['dask_2'] / m['serial']:.2f}, dask-1 / serial = {m['dask_1'] / m['serial']:.2f}")

@@ -1,5 +1,6 @@
 """Model-core tests: each component against its equation, the books, the reproduction (no ROS)."""
 import math
+import os
 import subprocess
 import sys
 
@@ -8,6 +9,7 @@ import pytest
 from numpy.testing import assert_allclose
 from scipy.integrate import solve_ivp
 
+from flywheel_hybrid.model.books import BOOK_KEYS, EnergyBooks
 from flywheel_hybrid.model.controllers import ComponentControllers
 from flywheel_hybrid.model.cycles import SHIPPED, load_cycle
 from flywheel_hybrid.model.engine import EngineMap
@@ -93,8 +95,24 @@ def test_flywheel_loss_linear_seed_values(w_f, loss_w):
     # free flywheel: eq. (5) P_f = -J_f w_f dw_f/dt equals the loss
     p_f = -p.flywheel_inertia_kg_m2 * w_f * (d.w_f - w_f) / dt
     assert_allclose(p_f, loss_w, rtol=2e-3)
-    assert_allclose(d.book["flywheel_loss"], loss_w * dt, rtol=2e-3)
+    assert_allclose(d.book.flywheel_loss, loss_w * dt, rtol=2e-3)
     assert_allclose(d.stored_energy(), 0.5 * p.flywheel_inertia_kg_m2 * d.w_f ** 2)   # eq. (4)
+
+
+def test_energy_books_have_one_field_per_book_key():
+    """Every book the plant adds to is one of BOOK_KEYS (the residual sums exactly those), in that order."""
+    import ast
+    import flywheel_hybrid.model.books as books_module
+    src = os.path.splitext(books_module.__file__)[0] + ".py"        # the source, also of a compiled module
+    tree = ast.parse(open(src, encoding="utf-8").read())
+    init = next(f for c in tree.body if isinstance(c, ast.ClassDef) and c.name == "EnergyBooks"
+                for f in c.body if isinstance(f, ast.FunctionDef) and f.name == "__init__")
+    fields = [t.attr for st in init.body if isinstance(st, ast.Assign) for t in st.targets]
+    assert fields == list(BOOK_KEYS)
+    b = EnergyBooks()
+    assert b.as_dict() == dict.fromkeys(BOOK_KEYS, 0.0)
+    d = Driveline(load_params(), EngineMap(load_params()))
+    assert list(d.books())[:len(BOOK_KEYS)] == list(BOOK_KEYS)
 
 
 def test_open_clutch_drag_torque():
@@ -123,7 +141,7 @@ def test_c2_engagement_loss_is_eq12():
     assert d.l2
     e_f1 = 0.5 * p.flywheel_inertia_kg_m2 * d.w_f ** 2
     eq12 = 0.5 * (e_f0 - e_f1)
-    assert_allclose(d.book["c2_engagement"], eq12, rtol=0.02)
+    assert_allclose(d.book.c2_engagement, eq12, rtol=0.02)
 
 
 def test_cvt_ratio_limits_and_rate():
@@ -149,7 +167,7 @@ def test_pump_torque_on_primary():
     w_p = d.w_p
     dt = 0.001
     d.step(ActuatorCommand(1.0, 50.0, d.i, brake_torque_nm=0.0, **full(p)), dt)
-    assert_allclose(d.book["cvt_pump"], 2.0 * 0.5 * (w_p + d.w_p) * dt, rtol=1e-9)
+    assert_allclose(d.book.cvt_pump, 2.0 * 0.5 * (w_p + d.w_p) * dt, rtol=1e-9)
 
 
 def test_gamma_is_the_fuel_optimum():

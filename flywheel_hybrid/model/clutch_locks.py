@@ -15,14 +15,15 @@ does this; it uses the driveline's state (``w_e, w_p, w_f, w_w, i, l1, l2, l3``)
 from __future__ import annotations
 
 
-from flywheel_hybrid.model.param_types import ParamSet
+from flywheel_hybrid.model.books import EnergyBooks
+from flywheel_hybrid.model.param_types import ModelParams
 
 
 class PrimaryGroup:
     """Inertia of the primary group, clutch locks, the slip-end lock check and the speed limits."""
 
     # The driveline state, inertias, ratios and limits this part works on (set by Driveline).
-    p: ParamSet
+    p: ModelParams
     w_e: float
     w_p: float
     w_f: float
@@ -38,7 +39,7 @@ class PrimaryGroup:
     i_f: float
     fd: float
     hybrid: bool
-    book: dict[str, float]
+    book: EnergyBooks
     engine_limit_rad_s: float
     flywheel_limit_rad_s: float
     limit_breaches: int
@@ -55,18 +56,17 @@ class PrimaryGroup:
             j += self.j_w * k * k
         return j
 
-    def _snap(self, j_body: float, w_body: float, key: str) -> float:
+    def _snap(self, j_body: float, w_body: float) -> float:
         """Lock a body (inertia and speed reflected to the primary) onto the primary group.
 
-        Momentum is conserved; the kinetic energy the snap destroys is booked under ``key``
-        (for C2 onto a still primary this is the eq. (12) engagement loss).
+        Momentum is conserved; returns the kinetic energy the snap destroys [J], which the caller
+        books as the clutch's loss (for C2 onto a still primary this is the eq. (12) engagement loss).
         """
         j_g = self._group_inertia()
         w_new = (j_g * self.w_p + j_body * w_body) / (j_g + j_body)
         loss = 0.5 * (j_g * self.w_p ** 2 + j_body * w_body ** 2 - (j_g + j_body) * w_new ** 2)
-        self.book[key] += loss
         self._set_primary(w_new)
-        return w_new
+        return loss
 
     def _lock(self, n: int) -> bool:
         """Lock clutch ``n`` (1, 2 or 3): snap its free body onto the primary group.
@@ -74,19 +74,19 @@ class PrimaryGroup:
         Returns whether it locked (C3 cannot at a zero ratio).
         """
         if n == 1:
-            self._snap(self.j_e, self.w_e, "c1_engagement")
+            self.book.c1_engagement += self._snap(self.j_e, self.w_e)
             self.l1 = True
             self.w_e = self.w_p
         elif n == 2:
             i_f = self.i_f
-            self._snap(self.j_f * i_f * i_f, self.w_f / i_f, "c2_engagement")
+            self.book.c2_engagement += self._snap(self.j_f * i_f * i_f, self.w_f / i_f)
             self.l2 = True
             self.w_f = i_f * self.w_p
         else:
             k = self.i / self.fd
             if k <= 0.0:
                 return False
-            self._snap(self.j_w * k * k, self.w_w / k, "c3_slip")
+            self.book.c3_slip += self._snap(self.j_w * k * k, self.w_w / k)
             self.l3 = True
             self.w_w = self.w_p * k
         return True
@@ -161,6 +161,6 @@ class PrimaryGroup:
                 w_w = w_p * i1 / self.fd
         clamped = (w_e, w_p, w_f, w_w)
         inertias = (self.j_e, self.j_p0, self.j_f, self.j_w)
-        self.book["overspeed_clamp"] += sum(j * (w1 - wc) * 0.5 * (w0 + wc)
-                                            for j, w0, w1, wc in zip(inertias, start, end, clamped))
+        self.book.overspeed_clamp += sum(j * (w1 - wc) * 0.5 * (w0 + wc)
+                                         for j, w0, w1, wc in zip(inertias, start, end, clamped))
         return clamped

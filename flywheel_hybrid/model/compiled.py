@@ -24,8 +24,8 @@ import sys
 PACKAGE = "flywheel_hybrid"
 #: the compiled modules of flywheel_hybrid.model (setup.py compiles exactly these); this module
 #: stays interpreted
-MODULES = ("signals", "tables", "parts", "engine", "clutch_locks", "plant", "pedal", "driver", "modes", "ecms",
-           "strategy", "safety", "controllers", "cycles", "monitor", "sim")
+MODULES = ("signals", "tables", "parts", "books", "param_types", "engine", "clutch_locks", "plant", "pedal", "driver",
+           "modes", "ecms", "strategy", "safety", "controllers", "cycles", "monitor", "sim")
 #: mypyc's shared library of the group: flywheel_hybrid/model/core__mypyc.<abi>.so
 GROUP = f"{PACKAGE}.model.core"
 _MODEL_DIR = os.path.dirname(os.path.abspath(__file__))

@@ -16,7 +16,7 @@ C3 (and C1, C2) open so no torque reaches the wheels, ratio held, no brake.
 from __future__ import annotations
 
 from flywheel_hybrid.model.engine import EngineMap, flywheel_gear_ratio
-from flywheel_hybrid.model.param_types import ParamSet
+from flywheel_hybrid.model.param_types import ParamSet, model_params
 from flywheel_hybrid.model.safety import CommandGate
 from flywheel_hybrid.model.signals import ActuatorCommand, Measurement, Setpoints
 
@@ -38,7 +38,7 @@ class ComponentControllers:
     """
 
     def __init__(self, p: ParamSet, engine: EngineMap | None = None):
-        self.p = p
+        self.p = model_params(p)           # typed fields: the compiled core reads them directly
         self.gate = CommandGate.from_params(p, flywheel_gear_ratio(p, engine or EngineMap.shared(p)))
         self.ratio_cmd = p.cvt_ratio_min
         self.speed_gain_nm_per_rad_s = p.engine_speed_gain_nm_per_rad_s

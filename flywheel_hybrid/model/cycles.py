@@ -11,7 +11,6 @@ import csv
 import importlib.resources
 import math
 import os
-from math import trunc
 from dataclasses import dataclass, field
 
 # found through the package, not this module's __file__: in the compiled core that is not the source path
@@ -68,12 +67,12 @@ class Cycle:
         if self._unit_grid:
             # t_s is exactly 0, 1, 2, ...: the general lines below reduce to this exactly
             # (t_s[i] == i, the divisor is 1.0 and t_s[i + 1] > t always holds)
-            i = trunc(t)
+            i = int(t)
             return self.v_mps[i] + (t - i) * self._dv[i]
         ts = self.t_s
         # 1 Hz traces: direct index, fall back to a short search for other spacings
-        # (t > t_s[0] here, so trunc == int)
-        i = trunc(t - self._t_first) if self._uniform_1hz else _search(ts, t)
+        # (t > t_s[0] here, so int() truncates to the sample at or below t)
+        i = int(t - self._t_first) if self._uniform_1hz else _search(ts, t)
         if ts[i + 1] < t:
             i = _search(ts, t)
         f = (t - ts[i]) / self._dt[i]

@@ -9,13 +9,15 @@ road load (an informed driver); everything the driveline loses is made up by the
 """
 from __future__ import annotations
 
+from typing import Final
+
 from flywheel_hybrid.model.cycles import Cycle
 from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.pedal import PedalMap
 from flywheel_hybrid.model.constants import G_M_S2
 from flywheel_hybrid.model.signals import Pedals
 
-HOLD_BRAKE = 0.3
+HOLD_BRAKE: Final = 0.3
 
 
 class Driver:

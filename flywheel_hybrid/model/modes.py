@@ -2,6 +2,7 @@
 from __future__ import annotations
 
 import enum
+from typing import Final
 
 
 class Mode(enum.IntEnum):
@@ -45,4 +46,10 @@ _INVERSE = {v: k for k, v in _TABLE.items()}
 # tuple key; the steering management looks the mode up every tick)
 _BY_INDEX = tuple(_INVERSE[(i >> 2 & 1, i >> 1 & 1, i & 1)] for i in range(8))
 # ... and their contract values (``float(mode)``), for the ``mode`` field of Setpoints
-MODE_VALUE_BY_INDEX = tuple(float(m) for m in _BY_INDEX)
+MODE_VALUE_BY_INDEX: Final = tuple(float(m) for m in _BY_INDEX)
+
+
+def mode_value(c1: int, c2: int, c3: int) -> float:
+    """``float(Mode.from_clutches(c1, c2, c3))``, the ``mode`` field of the setpoints, without the
+    enum (the steering management sets it every tick; an enum stays a Python object when compiled)."""
+    return MODE_VALUE_BY_INDEX[(4 if c1 else 0) + (2 if c2 else 0) + (1 if c3 else 0)]

@@ -21,7 +21,7 @@ from typing import Any
 
 from flywheel_hybrid.model.constants import G_M_S2
 from flywheel_hybrid.model.cycles import Cycle
-from flywheel_hybrid.model.param_types import ParamSet
+from flywheel_hybrid.model.param_types import ParamSet, model_params
 
 
 class RunMonitor:
@@ -41,7 +41,7 @@ class RunMonitor:
     """
 
     def __init__(self, p: ParamSet, cycle: Cycle, dt_s: float, w_f0_rad_s: float):
-        self.p = p
+        self.p = model_params(p)           # typed fields: the compiled core reads them directly
         self.cycle = cycle
         self.dt_s = dt_s
         self.hybrid = p.driveline == "hybrid"
@@ -116,12 +116,14 @@ class RunMonitor:
         return out
 
 
-def _trace_sums(samples, col: int, m_e: float, a0: float, c2: float) -> tuple[float, float, float, float]:
-    """Cycle energy, distance, absolute speed change and positive inertial work of one trace."""
+def _trace_sums(t: list[float], speeds: list[float], m_e: float, a0: float,
+                c2: float) -> tuple[float, float, float, float]:
+    """Cycle energy, distance, absolute speed change and positive inertial work of one trace
+    (``speeds`` at the times ``t``)."""
     ce = dist = asc = iw = 0.0
-    for (t0, *v0), (t1, *v1) in zip(samples, samples[1:]):
-        h = t1 - t0
-        va, vb = v0[col], v1[col]
+    for k in range(1, len(t)):
+        h = t[k] - t[k - 1]
+        va, vb = speeds[k - 1], speeds[k]
         v = 0.5 * (va + vb)
         d = v * h
         a = (vb - va) / h
@@ -182,8 +184,9 @@ def drive_quality(p: ParamSet, samples: list[tuple[float, float, float]]) -> dic
     m_e = p.vehicle_mass_kg + p.wheel_inertia_kg_m2 / (r * r)
     a0 = p.vehicle_mass_kg * G_M_S2 * p.rolling_resistance_coeff
     c2 = 0.5 * p.air_density_kg_m3 * p.drag_area_m2
-    ce_d, d_d, asc_d, iw_d = _trace_sums(samples, 0, m_e, a0, c2)
-    ce_t, d_t, asc_t, iw_t = _trace_sums(samples, 1, m_e, a0, c2)
+    t = [s[0] for s in samples]
+    ce_d, d_d, asc_d, iw_d = _trace_sums(t, [s[1] for s in samples], m_e, a0, c2)
+    ce_t, d_t, asc_t, iw_t = _trace_sums(t, [s[2] for s in samples], m_e, a0, c2)
     eer = None
     if ce_t > 0.0 and ce_d > 0.0 and d_t > 0.0:
         eer = _finite(100.0 * (1.0 - (d_d / ce_d) / (d_t / ce_t)))

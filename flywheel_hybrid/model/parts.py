@@ -1,12 +1,14 @@
 """Driveline parts without state of their own: variator efficiency, clutch friction, eq. (2) (ROS-free)."""
 from __future__ import annotations
 
+from typing import Final
+
 from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.tables import Table2D
 
 #: slip over which a clutch's friction torque goes smoothly through zero [rad/s]
 #: (a near-zero slip does not chatter)
-CLUTCH_SMOOTHING_SLIP_RAD_S = 0.05
+CLUTCH_SMOOTHING_SLIP_RAD_S: Final = 0.05
 
 
 def wheel_acceleration_eq2(i_cvt: float, di_cvt_dt: float, w_w: float, t_e: float, t_w: float, j_e: float,

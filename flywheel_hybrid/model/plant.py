@@ -29,24 +29,22 @@ batch runner and the plant node call exactly these.
 """
 from __future__ import annotations
 
+from typing import Final
+
 from flywheel_hybrid.model.constants import G_M_S2
 from flywheel_hybrid.model.engine import EngineMap, flywheel_gear_ratio
 from flywheel_hybrid.model.clutch_locks import PrimaryGroup
-from flywheel_hybrid.model.param_types import ParamSet
+from flywheel_hybrid.model.param_types import ParamSet, model_params
 from flywheel_hybrid.model.parts import (CvtEfficiency, clutch_friction_torque, flywheel_loss_line,
                                          wheel_acceleration_eq2)
+from flywheel_hybrid.model.books import BOOK_KEYS, EnergyBooks
 from flywheel_hybrid.model.signals import ActuatorCommand, Measurement
 
 __all__ = ("BOOK_KEYS", "CvtEfficiency", "Driveline", "StepTorques", "wheel_acceleration_eq2")
 
-BOOK_KEYS = (
-    "fuel", "engine_loss", "engine_start", "engine_stop", "aero_drag", "rolling_resistance",
-    "friction_brake", "flywheel_loss", "cvt_belt_loss", "cvt_pump", "clutch_drag",
-    "c1_engagement", "c2_engagement", "c3_slip", "overspeed_clamp",
-)
-ROLLING_FADE_SPEED_RAD_S = 0.1      # rolling resistance fades in linearly below this wheel speed
-C3_BREAK_MARGIN = 1.0001            # a locked C3 slips once its torque exceeds capacity by this factor
-STALL_GRACE_S = 0.5                 # an engine that has run this long can stall
+ROLLING_FADE_SPEED_RAD_S: Final = 0.1      # rolling resistance fades in linearly below this wheel speed
+C3_BREAK_MARGIN: Final = 1.0001            # a locked C3 slips once its torque exceeds capacity by this factor
+STALL_GRACE_S: Final = 0.5                 # an engine that has run this long can stall
 
 
 class StepTorques:
@@ -78,7 +76,7 @@ class Driveline(PrimaryGroup):
     """
 
     def __init__(self, p: ParamSet, engine: EngineMap | None = None):
-        self.p = p
+        self.p = model_params(p)           # typed fields: the compiled core reads them directly
         self.engine = engine or EngineMap(p)
         self.cvt_eta = CvtEfficiency(p)
         self.hybrid = p.driveline == "hybrid"
@@ -119,7 +117,7 @@ class Driveline(PrimaryGroup):
         self.limit_breaches = 0
         self.t_on = 0.0
         self.t_p = 0.0
-        self.book = dict.fromkeys(BOOK_KEYS, 0.0)
+        self.book = EnergyBooks()
         self.e_stored0 = self.stored_energy()
 
     def stored_energy(self) -> float:
@@ -190,15 +188,15 @@ class Driveline(PrimaryGroup):
             start_fuel = self.p.engine_start_fuel_g
             e_fuel = start_fuel * self.lhv_j_g
             self.fuel_g += start_fuel
-            book["fuel"] += e_fuel
+            book.fuel += e_fuel
             ke0 = 0.5 * self.j_e * self.w_e ** 2
             if not self.l1:
                 self.w_e = max(self.w_e, self.p.engine_idle_speed_rad_s)
-            book["engine_start"] += e_fuel - (0.5 * self.j_e * self.w_e ** 2 - ke0)
+            book.engine_start += e_fuel - (0.5 * self.j_e * self.w_e ** 2 - ke0)
         elif self.engine_on and not engine_on:
             self.engine_on = False
             if not self.l1:
-                book["engine_stop"] += 0.5 * self.j_e * self.w_e ** 2
+                book.engine_stop += 0.5 * self.j_e * self.w_e ** 2
                 self.w_e = 0.0
         tol = self.p.clutch_lock_speed_tol_rad_s
         if not self.l1 and cap1 > 0.0 and abs(self.w_e - self.w_p) < tol:
@@ -356,24 +354,35 @@ class Driveline(PrimaryGroup):
         ws_sum = i0 * w_p0 + i1 * w_p1       # twice the mean secondary speed
         book = self.book
         e_fuel = tq.fuel_rate_g_s * dt_s * self.lhv_j_g
-        book["fuel"] += e_fuel
-        book["engine_loss"] += e_fuel - tq.engine * wem
-        book["flywheel_loss"] += tq.flywheel_loss * wfm
-        book["cvt_pump"] += tq.pump * wpm
-        book["cvt_belt_loss"] += t_p * wpm - t_s * ws_sum * h
-        book["aero_drag"] += tq.aero * wwm
-        book["rolling_resistance"] += tq.rolling * wwm
+        book.fuel += e_fuel
+        book.engine_loss += e_fuel - tq.engine * wem
+        book.flywheel_loss += tq.flywheel_loss * wfm
+        book.cvt_pump += tq.pump * wpm
+        book.cvt_belt_loss += t_p * wpm - t_s * ws_sum * h
+        book.aero_drag += tq.aero * wwm
+        book.rolling_resistance += tq.rolling * wwm
         if brake_acts:
-            book["friction_brake"] += tq.brake * wwm
+            book.friction_brake += tq.brake * wwm
         self.distance_m += wwm * self.r
-        book["clutch_drag" if cap1 <= 0.0 else "c1_engagement"] += tq.c1 * (wem - wpm)
-        book["clutch_drag" if cap2 <= 0.0 else "c2_engagement"] += tq.c2 * (wfm - i_f * wpm)
-        book["clutch_drag" if cap3 <= 0.0 else "c3_slip"] += tq.c3 * (ws_sum * h - fd * wwm)
+        # each clutch's torque times its slip: an open clutch's drag, or the slip of an engaging one
+        e1, e2, e3 = tq.c1 * (wem - wpm), tq.c2 * (wfm - i_f * wpm), tq.c3 * (ws_sum * h - fd * wwm)
+        if cap1 <= 0.0:
+            book.clutch_drag += e1
+        else:
+            book.c1_engagement += e1
+        if cap2 <= 0.0:
+            book.clutch_drag += e2
+        else:
+            book.c2_engagement += e2
+        if cap3 <= 0.0:
+            book.clutch_drag += e3
+        else:
+            book.c3_slip += e3
 
     # ------------------------------------------------------------------ books
     def books(self) -> dict[str, float]:
         """Energy books since reset [J]: every flow, the stored change and the residual."""
-        b = dict(self.book)
+        b = self.book.as_dict()
         b["stored_change"] = self.stored_energy() - self.e_stored0
         out = sum(v for k, v in b.items() if k != "fuel")
         b["residual"] = b["fuel"] - out

@@ -10,7 +10,7 @@ non-finite, out-of-range or wrongly sized input with a reason.
 from __future__ import annotations
 
 import math
-from typing import ClassVar, NamedTuple, Sequence
+from typing import ClassVar, Final, NamedTuple, Sequence
 
 
 class Field(NamedTuple):
@@ -78,7 +78,7 @@ class Signal:
         return (type(self), tuple(self.to_list()))
 
 
-_INF = math.inf
+_INF: Final = math.inf
 
 
 def _contract(record: type, fields: tuple[Field, ...]) -> tuple[Field, ...]:

@@ -24,6 +24,7 @@ from flywheel_hybrid.model.monitor import RunMonitor
 from flywheel_hybrid.model.param_types import ParamSet
 from flywheel_hybrid.model.pedal import PedalMap
 from flywheel_hybrid.model.plant import Driveline
+from flywheel_hybrid.model.signals import Measurement, Pedals, Setpoints, WheelDemand
 from flywheel_hybrid.model.strategy import SteeringManagement
 
 HISTORY_KEYS = ("t_s", "v_ref_m_s", "v_m_s", "flywheel_speed_rad_s", "engine_speed_rad_s",
@@ -53,7 +54,7 @@ class Loop:
         self.steering = SteeringManagement(self.p, self.engine)
         self.controllers = ComponentControllers(self.p)
 
-    def tick(self, dt_s: float):
+    def tick(self, dt_s: float) -> tuple[Measurement, Pedals, WheelDemand, Setpoints]:
         """One control tick of the closed loop, exactly as the node graph makes it.
 
         Returns
@@ -114,14 +115,13 @@ def run(p: ParamSet, cycle: Cycle | str | None = None, history: bool = True, int
     dt = p.control_period_s
     n = n_ticks(cycle, dt)
     mon = RunMonitor(p, cycle, dt, plant.w_f)
-    mon_tick = mon.tick
     hist: dict[str, list[float]] = {k: [] for k in HISTORY_KEYS}
     appends = tuple(hist[k].append for k in HISTORY_KEYS)
     for _ in range(n):
         m, ped, dem, sp = loop.tick(dt)
         v = m.vehicle_speed_m_s
         v_ref = driver.v_ref                # = cycle.speed(m.t_s), looked up by the driver
-        mon_tick(m.t_s, v, v_ref, m.flywheel_speed_rad_s, m.engine_speed_rad_s)
+        mon.tick(m.t_s, v, v_ref, m.flywheel_speed_rad_s, m.engine_speed_rad_s)
         if history:
             for add, val in zip(appends, (m.t_s, v_ref, v, m.flywheel_speed_rad_s,
                                           m.engine_speed_rad_s, m.primary_speed_rad_s, m.cvt_ratio,

@@ -25,24 +25,24 @@ Second strategy (``hybrid_strategy: ecms``)
 """
 from __future__ import annotations
 
-from typing import Callable
+from typing import Callable, Final
 
 from flywheel_hybrid.model.ecms import EcmsPolicy
 from flywheel_hybrid.model.engine import EngineMap, flywheel_gear_ratio
-from flywheel_hybrid.model.modes import Mode
-from flywheel_hybrid.model.param_types import ParamSet
+from flywheel_hybrid.model.modes import Mode, mode_value
+from flywheel_hybrid.model.param_types import ParamSet, model_params
 from flywheel_hybrid.model.signals import Measurement, Setpoints, WheelDemand
 
-SYNC_TOL_RAD_S = 2.0       # engine-primary speed match before C1 is asked to close
-LAUNCH_ETA_GUESS = 0.9     # variator efficiency assumed in the launch torque feed-forward
-BOOST_RATIO = 0.995        # hybrid: CVT this close to its top ratio with drive demand -> direct mode
-BOOST_EXIT = 0.9           # back to the flywheel once w_s < BOOST_EXIT * i_max * w_f / i_f
-OVERRUN_TORQUE_NM = -1.0   # any negative engine torque request means overrun (fuel cut-off)
-FULL_TOL_RAD_S = 2.0       # primary this close to w_f^max / i_f counts as a full flywheel: more than the
+SYNC_TOL_RAD_S: Final = 2.0       # engine-primary speed match before C1 is asked to close
+LAUNCH_ETA_GUESS: Final = 0.9     # variator efficiency assumed in the launch torque feed-forward
+BOOST_RATIO: Final = 0.995        # hybrid: CVT this close to its top ratio with drive demand -> direct mode
+BOOST_EXIT: Final = 0.9           # back to the flywheel once w_s < BOOST_EXIT * i_max * w_f / i_f
+OVERRUN_TORQUE_NM: Final = -1.0   # any negative engine torque request means overrun (fuel cut-off)
+FULL_TOL_RAD_S: Final = 2.0       # primary this close to w_f^max / i_f counts as a full flywheel: more than the
 #                            0.5-0.7 rad/s the primary trails the cap in hard braking (variator lag + a tick)
-FULL_HYST_RAD_S = 4.0      # ... until it has fallen this far below (or the driver drives)
+FULL_HYST_RAD_S: Final = 4.0      # ... until it has fallen this far below (or the driver drives)
 
-_DIRECT_MODE = float(Mode.DIRECT)
+_DIRECT_MODE: Final = float(Mode.DIRECT)
 
 
 class SteeringManagement:
@@ -57,7 +57,7 @@ class SteeringManagement:
     """
 
     def __init__(self, p: ParamSet, engine: EngineMap | None = None):
-        self.p = p
+        self.p = model_params(p)           # typed fields: the compiled core reads them directly
         self.engine = engine or EngineMap(p)
         self.hybrid = p.driveline == "hybrid"
         self.i_f = flywheel_gear_ratio(p, self.engine)
@@ -237,7 +237,7 @@ class SteeringManagement:
         self.w_pd = w_pd
         speed_target = w_sync if (engine_on and (not c1_locked or c2_slipping)) else 0.0
         return Setpoints(ratio, t_e, speed_target, float(engine_on), float(c1), float(c2), float(c3), c3_torque,
-                         max(0.0, brake), float(Mode.from_clutches(c1, c2, c3)), w_pd)
+                         max(0.0, brake), mode_value(c1, c2, c3), w_pd)
 
     # ------------------------------------------------------------------ ECMS (hybrid_strategy: ecms)
     def _ecms_charging(self, w_f: float, power_w: float, low: bool, running: bool) -> bool:
@@ -345,4 +345,4 @@ class SteeringManagement:
             w_pd, ratio, t_e = self._direct_point(d, ws_wheel, m.primary_speed_rad_s, self._direct_min)
         self.w_pd = w_pd
         return Setpoints(ratio, t_e, speed_target, 1.0, 1.0, 0.0, float(c3), c3_torque,
-                         brake, float(Mode.from_clutches(1, 0, c3)), w_pd)
+                         brake, mode_value(1, 0, c3), w_pd)

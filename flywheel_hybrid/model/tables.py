@@ -6,12 +6,10 @@ table edge: the edge value is held, which every caller documents.
 """
 from __future__ import annotations
 
-from math import trunc
 from typing import Sequence
 
-# ``math.trunc`` equals ``int`` on the (positive) float grid coordinates used below but is
-# several times cheaper to call; the differences ``y[i + 1] - y[i]`` are precomputed once
-# (``dy``/``dz``), which gives the very same floats as computing them per look-up.
+# The differences ``y[i + 1] - y[i]`` are precomputed once (``dy``/``dz``), which gives the very
+# same floats as computing them per look-up.
 
 
 class Table1D:
@@ -48,7 +46,7 @@ class Table1D:
         n1 = self.n1
         if u >= n1:
             return self.y[n1]
-        i = trunc(u)
+        i = int(u)
         return self.y[i] + (u - i) * self.dy[i]
 
 
@@ -87,7 +85,7 @@ class Table2D:
         elif u >= nx1:
             i, fu = nx1 - 1, 1.0
         else:
-            i = trunc(u)
+            i = int(u)
             fu = u - i
         v = (y - self.y0) * self.inv_dy
         ny1 = self.ny1
@@ -96,7 +94,7 @@ class Table2D:
         elif v >= ny1:
             j, fv = ny1 - 1, 1.0
         else:
-            j = trunc(v)
+            j = int(v)
             fv = v - j
         z, dz = self.z, self.dz
         a = z[i][j] + fv * dz[i][j]

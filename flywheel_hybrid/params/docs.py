@@ -2,6 +2,8 @@
 (``python scripts/gen_docs.py``; both drift-tested)."""
 from __future__ import annotations
 
+import textwrap
+
 from flywheel_hybrid.params.core import Params, load_params
 from flywheel_hybrid.params.schema import COMPONENTS, SCHEMA, SHIPPED_MAP_FILES
 from flywheel_hybrid.params.spec import ParamSpec
@@ -72,24 +74,57 @@ _PY_TYPES = {"double": "float", "int": "int", "bool": "bool", "string": "str", "
 def param_types_py() -> str:
     """``flywheel_hybrid/model/param_types.py``: the parameter set's attributes with their types, for the model.
 
-    The model core takes its parameter set as this protocol, so the type checker, and the compiled
-    core with it, knows each ``p.<name>`` read is a float (or int, bool, str, tuple of floats)
-    instead of an untyped attribute.  Generated from the schema by ``scripts/gen_docs.py``.
+    The model core takes its parameter set as the protocol ``ParamSet``, so the type checker, and
+    the compiled core with it, knows each ``p.<name>`` read is a float (or int, bool, str, tuple of
+    floats) instead of an untyped attribute.  The components that read parameters every tick keep
+    them as ``ModelParams``, a plain class with the same typed attributes (``model_params(p)``):
+    in the compiled core its reads are field reads, where a protocol's are dictionary look-ups.
+    Generated from the schema by ``scripts/gen_docs.py``.
     """
+    specs = sorted(SCHEMA, key=lambda s: s.name)
     lines = ['"""The parameter set as the model core sees it: every parameter and its type (ROS-free).',
              "",
              "Generated from the parameter schema (``flywheel_hybrid/params``) by ``scripts/gen_docs.py``;",
              "do not edit.  :class:`flywheel_hybrid.params.Params` provides these attributes; the model",
-             "annotates its parameter sets with :class:`ParamSet` so that ``p.<name>`` has its type.",
+             "annotates its parameter sets with :class:`ParamSet` so that ``p.<name>`` has its type, and the",
+             "components that read parameters every tick keep a :class:`ModelParams` copy (:func:`model_params`).",
              '"""',
              "from __future__ import annotations",
              "",
-             "from typing import Protocol",
+             "from typing import Any, Final, Protocol",
+             "",
+             "PARAMETER_NAMES: Final = (",
+             *textwrap.wrap(" ".join(f'"{spec.name}",' for spec in specs), 112, initial_indent="    ",
+                            subsequent_indent="    ", break_long_words=False, break_on_hyphens=False),
+             ")",
              "",
              "",
              "class ParamSet(Protocol):",
              '    """The attributes of a parameter set (units and ranges: docs/PARAMETERS.md)."""',
              ""]
-    for spec in sorted(SCHEMA, key=lambda s: s.name):
+    for spec in specs:
         lines.append(f"    {spec.name}: {_PY_TYPES[spec.kind]}")
+    lines += ["", "",
+              "class ModelParams:",
+              '    """The values of a parameter set as typed attributes (the compiled core reads fields).',
+              "",
+              "    A node's parameter set holds only its own components' parameters: those it lacks stay unset",
+              "    here too, and reading one raises the set's own AttributeError (which names the component).",
+              '    """',
+              ""]
+    for spec in specs:
+        lines.append(f"    {spec.name}: {_PY_TYPES[spec.kind]}")
+    lines += ["",
+              "    def __init__(self, p: ParamSet) -> None:",
+              "        self._source = p",
+              "        for name in PARAMETER_NAMES:",
+              "            if hasattr(p, name):",
+              "                setattr(self, name, getattr(p, name))",
+              "",
+              "    def __getattr__(self, name: str) -> Any:",
+              "        return getattr(self._source, name)          # only for a parameter the set lacks",
+              "", "",
+              "def model_params(p: ParamSet) -> ModelParams:",
+              '    """``p`` as :class:`ModelParams` (``p`` itself when it is one already)."""',
+              "    return p if isinstance(p, ModelParams) else ModelParams(p)"]
     return "\n".join(lines) + "\n"
