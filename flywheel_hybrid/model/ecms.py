@@ -94,9 +94,9 @@ class EcmsPolicy:
         or would still be with the flywheel ``ecms_start_band_rad_s`` faster (stopped: the start
         hysteresis, so that a session is worth its start)."""
         if running:
-            return self._h(w_f / i_f, self.s_g_j / self.s_best_g_j) < 0.0
+            return self._h.at(w_f / i_f, self.s_g_j / self.s_best_g_j) < 0.0
         w = w_f + self._band
-        return self._h(w / i_f, self._sigma(w)) < 0.0
+        return self._h.at(w / i_f, self._sigma(w)) < 0.0
 
     @property
     def reference_speed_rad_s(self) -> float:

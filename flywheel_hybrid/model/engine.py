@@ -110,7 +110,7 @@ class EngineMap:
         torque_nm : float
             Brake torque, 0 .. full load [Nm].
         """
-        return max(self.idle_fuel_g_s, self._fuel(speed_rad_s, torque_nm))
+        return max(self.idle_fuel_g_s, self._fuel.at(speed_rad_s, torque_nm))
 
     def _derive_line(self, tol: float) -> OptimalLine:
         """Fuel-optimal point of every power, smoothed into Gamma(w), and the best range.
@@ -122,7 +122,7 @@ class EngineMap:
         speed grid, and the best range is where that BSFC is within ``tol`` of its minimum.
         """
         ws = np.linspace(self.speed_min_rad_s, self.speed_max_rad_s, 561)
-        tmax = np.array([self.full_load(x) for x in ws])
+        tmax = np.array([self.full_load.at(x) for x in ws])
         pmax = float(np.max(ws * tmax))
         fz = self._fuel
         sp = np.linspace(fz.x0, fz.x0 + (fz.nx - 1) / fz.inv_dx, fz.nx)
@@ -136,7 +136,7 @@ class EngineMap:
         w_opt, t_opt = ws[k], tq[np.arange(len(k)), k]
         coef = np.polyfit(w_opt, t_opt, 3)
         grid = np.linspace(w_opt.min(), w_opt.max(), 281)
-        gamma = np.minimum(np.polyval(coef, grid), 0.95 * np.array([self.full_load(x) for x in grid]))
+        gamma = np.minimum(np.polyval(coef, grid), 0.95 * np.array([self.full_load.at(x) for x in grid]))
         power = grid * gamma
         if np.any(np.diff(power) <= 0.0):
             raise ValueError("engine map: the derived optimal line's power does not rise with speed")

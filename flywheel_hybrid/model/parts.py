@@ -50,11 +50,11 @@ class CvtEfficiency:
         self._t = Table2D(p.cvt_eff_torque_nm, p.cvt_eff_ratio, p.cvt_eff_table)
         self.lossless = p.cvt_lossless
 
-    def __call__(self, torque_nm: float, ratio: float) -> float:
+    def at(self, torque_nm: float, ratio: float) -> float:
         """Efficiency [-] at primary torque ``torque_nm`` [Nm] (either sign) and ratio ``ratio`` [-]."""
         if self.lossless:
             return 1.0
-        return self._t(abs(torque_nm), ratio)
+        return self._t.at(abs(torque_nm), ratio)
 
 
 def flywheel_loss_line(p: ParamSet) -> tuple[float, float]:

@@ -230,12 +230,12 @@ class Driveline(PrimaryGroup):
         w_e = self.w_e
         engine = self.engine
         if not self.engine_on:
-            return (-engine.friction(w_e) if (self.l1 and w_e > 0.0) else 0.0), 0.0
+            return (-engine.friction.at(w_e) if (self.l1 and w_e > 0.0) else 0.0), 0.0
         if torque_cmd_nm > 0.0:
-            t_e = min(torque_cmd_nm, engine.full_load(w_e))
+            t_e = min(torque_cmd_nm, engine.full_load.at(w_e))
             return t_e, engine.fuel_g_s(w_e, t_e)
         if self.p.engine_fuel_cutoff and torque_cmd_nm < 0.0 and w_e >= self.p.engine_cutoff_min_speed_rad_s:
-            return -engine.friction(w_e), 0.0
+            return -engine.friction.at(w_e), 0.0
         return 0.0, engine.fuel_g_s(w_e, 0.0)
 
     def _torques(self, cmd: ActuatorCommand, caps: tuple[float, float, float],
@@ -283,7 +283,7 @@ class Driveline(PrimaryGroup):
         j_w = self.j_w
         j_g = self._primary_group_inertia(l1, l2)
         t_g = -tq.pump + (tq.engine if l1 else tq.c1) + (-i_f * tq.flywheel_loss if l2 else i_f * tq.c2)
-        eta = self.cvt_eta(self.t_p, i0)
+        eta = self.cvt_eta.at(self.t_p, i0)
         broke3 = False
         if self.l3:
             k = fd / i0

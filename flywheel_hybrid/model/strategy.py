@@ -192,7 +192,7 @@ class SteeringManagement:
         full_load = (self._window_full_load and t_e > 0.0 and low
                      and power > LAUNCH_ETA_GUESS * t_e * w_p)
         if full_load:
-            t_e = self._full_load(w_p)           # Gamma cannot meet the demand: full load
+            t_e = self._full_load.at(w_p)           # Gamma cannot meet the demand: full load
         ratio = rmin
         if standstill:
             c3 = 0
@@ -262,7 +262,7 @@ class SteeringManagement:
     def _hold_power_w(self, w_p: float) -> float:
         """Engine power the window action can give at primary speed ``w_p`` before it goes direct [W]:
         full load with the 'full_load_direct' action, Gamma (eq. 9) with 'direct'."""
-        return (self._full_load(w_p) if self._window_full_load else self._gamma(w_p)) * w_p
+        return (self._full_load.at(w_p) if self._window_full_load else self._gamma(w_p)) * w_p
 
     def _flywheel_low(self, w_f: float, power: float) -> bool:
         """Held window: the flywheel is inside the guard band above ``w_f^min``, or the drive power

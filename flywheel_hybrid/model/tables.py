@@ -40,6 +40,11 @@ class Table1D:
         self.dy = [self.y[i + 1] - self.y[i] for i in range(self.n1)]
 
     def __call__(self, x: float) -> float:
+        """``y(x)``: a table passes where a function of ``x`` is expected (:meth:`at`)."""
+        return self.at(x)
+
+    def at(self, x: float) -> float:
+        """``y(x)`` (the compiled core calls a method natively, an object's ``__call__`` through Python)."""
         u = (x - self.x0) * self.inv_dx
         if u <= 0.0:
             return self.y[0]
@@ -78,6 +83,11 @@ class Table2D:
         self.ny1 = self.ny - 1
 
     def __call__(self, x: float, y: float) -> float:
+        """``z(x, y)``: a table passes where a function of ``x, y`` is expected (:meth:`at`)."""
+        return self.at(x, y)
+
+    def at(self, x: float, y: float) -> float:
+        """``z(x, y)`` (the compiled core calls a method natively, an object's ``__call__`` through Python)."""
         u = (x - self.x0) * self.inv_dx
         nx1 = self.nx1
         if u <= 0.0:
