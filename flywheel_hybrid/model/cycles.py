@@ -37,14 +37,14 @@ class Cycle:
     """
 
     name: str
-    t_s: tuple
-    v_mps: tuple
+    t_s: tuple[float, ...]
+    v_mps: tuple[float, ...]
     # derived in __post_init__ (not part of the value: no init, repr or compare)
     _uniform_1hz: bool = field(init=False, repr=False, compare=False)
     _t_first: float = field(init=False, repr=False, compare=False)
     _t_last: float = field(init=False, repr=False, compare=False)
-    _dt: tuple = field(init=False, repr=False, compare=False)
-    _dv: tuple = field(init=False, repr=False, compare=False)
+    _dt: tuple[float, ...] = field(init=False, repr=False, compare=False)
+    _dv: tuple[float, ...] = field(init=False, repr=False, compare=False)
     _unit_grid: bool = field(init=False, repr=False, compare=False)
 
     @property
@@ -97,7 +97,7 @@ class Cycle:
         object.__setattr__(self, "_unit_grid", all(x == i for i, x in enumerate(t)))
 
 
-def _search(ts, t):
+def _search(ts: tuple[float, ...], t: float) -> int:
     lo, hi = 0, len(ts) - 1
     while hi - lo > 1:
         mid = (lo + hi) // 2
