@@ -92,7 +92,10 @@ class Params(Mapping):
         if unknown:
             raise ParameterError(f"unknown parameters: {unknown}")
         sources = dict(sources or {})
-        vals = {n: check_value(SPECS[n], values[n], sources.get(n, "")) for n in SPECS}
+        self._adopt({n: check_value(SPECS[n], values[n], sources.get(n, "")) for n in SPECS}, sources)
+
+    def _adopt(self, vals: dict[str, Any], sources: dict[str, str]) -> None:
+        """Take values that each passed ``check_value``, then check across them."""
         object.__setattr__(self, "_values", vals)
         object.__setattr__(self, "_sources", sources)
         for k, v in vals.items():          # plain attributes: fast access in the control loop
@@ -118,21 +121,25 @@ class Params(Mapping):
         return len(self._values)
 
     def replace(self, **changes: Any) -> "Params":
-        """Return a copy with some values changed (validated again); a changed map file
-        parameter reads its tables again unless they are given too."""
+        """Return a copy with some values changed; a changed map file parameter reads its tables
+        again unless they are given too.  The changed values are checked, the others were when
+        this set was made (a sweep replaces a few values per variant; checking the map tables
+        again took a tenth of a compiled run), and the cross-field checks run on the whole."""
         vals = dict(self._values)
         src = dict(self._sources)
         for k, v in changes.items():
             if k not in SPECS:
                 raise ParameterError(f"unknown parameter '{k}'")
-            vals[k] = v
+            vals[k] = check_value(SPECS[k], v, "override")
             src[k] = "override"
         for file_param, tables in MAP_TABLES.items():
             if file_param in changes and not any(t in changes for t in tables):
-                path = map_file_path(file_param, check_value(SPECS[file_param], vals[file_param], "override"))
+                path = map_file_path(file_param, vals[file_param])
                 vals.update(read_map_file(file_param, path))
                 src.update(dict.fromkeys(tables, path))
-        return Params(vals, src)
+        out = Params.__new__(Params)
+        out._adopt(vals, src)
+        return out
 
     def source_of(self, name: str) -> str:
         """Return the file (or 'override'/'default') a value came from."""
