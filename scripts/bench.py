@@ -17,7 +17,9 @@ The ``graph`` part imports rclpy (through the launcher) only when it runs.
 ``realtime-load``: the real-time hybrid run with both cores kept busy by the load generator of
 ``scripts/soak.py`` (one busy process per core), once with SCHED_FIFO (``realtime_priority``
 20) and once with the normal scheduler (0): period jitter, late and safe-state ticks, latency, and
-the CPU time the hypervisor stole during each run (``cpu_steal_s``, from ``/proc/stat``).
+the CPU time the hypervisor stole during each run (``cpu_steal_s``, from ``/proc/stat``); for each
+missed tick (up to 50), when each link of the chain published it after its measurement, read from
+the run's recording (``chain_ms_of_missed_ticks``), beside the median over every tick.
 
     python scripts/bench.py cores [--rounds 3] [--pypy PATH] [--work-dir out/bench_cores] --json out/bench_cores.json
 
@@ -266,6 +268,7 @@ def bench_realtime_load(realtime_cycle: str, record_dir: str) -> dict:
                           record_dir, base + n, 900.0)
             steal = cpu_steal_s() - steal0
         pl = g["plant"] or {}
+        chain = _chain_of_missed_ticks(g)
         out[f"realtime_{realtime_cycle}_priority_{prio}"] = dict(
             {"outcome": g["outcome"], "ticks": pl.get("ticks"), "wall_s": pl.get("wall_s"),
              "applied_commands": pl.get("applied_commands"), "load_average_1min_at_start": load1,
@@ -274,8 +277,25 @@ def bench_realtime_load(realtime_cycle: str, record_dir: str) -> dict:
              # tick 0 counts too, see max_input_gap_at_s)
              "spin_health": {n: {k: h[k] for k in SPIN_HEALTH_KEYS if k in h}
                              for n, h in (g.get("health") or {}).items()}},
-            **run_timing(g))
+            **run_timing(g), **chain)
     return out
+
+
+def _chain_of_missed_ticks(g: dict) -> dict:
+    """Where the time of each missed tick went, hop by hop, from the run's recording: when each link
+    of the chain published it, in ms after its measurement (``bag_reader.chain_times_ms``), beside the
+    median of every tick of the run."""
+    from flywheel_hybrid.ros.bag_reader import CHAIN, chain_times_ms, read_frames
+
+    bag = (g.get("recording") or {}).get("bag")
+    missed = ((g.get("plant") or {}).get("timing") or {}).get("first_missed_ticks") or []
+    if not bag or not os.path.exists(bag):
+        return {}
+    frames = read_frames(bag, topics=CHAIN)
+    every = chain_times_ms(frames, frames["measurement"].index) if "measurement" in frames else {}
+    median = {name: statistics.median(t[name] for t in every.values() if name in t) for name in CHAIN
+              if any(name in t for t in every.values())}
+    return {"chain_ms_median": median, "chain_ms_of_missed_ticks": chain_times_ms(frames, missed)}
 
 
 def main(argv=None) -> int:

@@ -13,10 +13,11 @@ from std_msgs.msg import Float64MultiArray
 from flywheel_hybrid.cli import main
 from flywheel_hybrid.ros import contract
 from flywheel_hybrid.ros.bag import RUN_METADATA, bag_paths, write_metadata
-from flywheel_hybrid.ros.bag_reader import export_frames, mcap_files, read_frames
+from flywheel_hybrid.ros.bag_reader import CHAIN, chain_times_ms, export_frames, mcap_files, read_frames
 from flywheel_hybrid.ros.recording import McapRecorder
 
 N = 12
+PUBLISHED_NS = 1_797_000_000_000_000_000     # the writers' source timestamps of tick 0 (CLOCK_REALTIME)
 BAD_PER_TOPIC = 5          # -inf tick, tick 1e12, wrong length, an out-of-range field, bytes that are no CDR array
 
 
@@ -38,9 +39,10 @@ def recording(tmp_path):
     rec.write_metadata(RUN_METADATA, {"n_ticks": N, "driveline": "hybrid"})        # as the recorder does
     now = 1_000_000
     for k in range(N):
-        for t in contract.CONTROL_TOPICS:
+        for i, t in enumerate(contract.CONTROL_TOPICS):
             now += 1000
-            rec.write("/" + t.name, serialize_message(Float64MultiArray(data=_valid(t, k))), now)
+            published = PUBLISHED_NS + k * 10_000_000 + i * 500_000 + (k == 3) * i * 2_000_000    # tick 3 slow
+            rec.write("/" + t.name, serialize_message(Float64MultiArray(data=_valid(t, k))), now, published)
         c = Clock()
         c.clock.sec, c.clock.nanosec = k // 100, (k % 100) * 10_000_000
         rec.write("/clock", serialize_message(c), now)
@@ -62,12 +64,24 @@ def recording(tmp_path):
     return paths
 
 
+def test_chain_times_are_each_links_publish_time_after_the_measurement(recording):
+    frames = read_frames(recording.bag_dir)
+    assert frames["pedals"].at[4, "publish_time_ns"] == PUBLISHED_NS + 40_000_000 + 500_000
+    times = chain_times_ms(frames, [2, 3, N + 5])
+    assert list(times) == [2, 3]                                        # a tick the recording lacks: left out
+    assert times[2] == dict(zip(CHAIN, (0.0, 0.5, 1.0, 1.5, 2.0)))
+    assert times[3] == dict(zip(CHAIN, (0.0, 2.5, 5.0, 7.5, 10.0)))     # the slow tick, hop by hop
+    assert chain_times_ms({k: v for k, v in frames.items() if k != "measurement"}, [2]) == {}
+    partial = chain_times_ms({k: frames[k] for k in ("measurement", "setpoints")}, [2])
+    assert partial == {2: {"measurement": 0.0, "setpoints": 1.5}}
+
+
 def test_frames_named_by_the_contract_indexed_by_tick(recording):
     frames = read_frames(recording.bag_dir)
     assert set(frames) == {t.name for t in contract.CONTROL_TOPICS} | {"clock", "diagnostics"}
     for t in contract.CONTROL_TOPICS:
         df = frames[t.name]
-        assert list(df.columns) == t.labels[1:] + ["log_time_ns"]
+        assert list(df.columns) == t.labels[1:] + ["log_time_ns", "publish_time_ns"]
         assert df.index.name == "tick" and list(df.index) == list(range(N))
         assert df.index.dtype == "int64" and df["log_time_ns"].dtype == "int64"
         for k in (0, 5, N - 1):
@@ -124,5 +138,5 @@ def test_export_round_trip(recording, tmp_path, fmt):
 def test_cli_export(recording, tmp_path, capsys):
     assert main(["export", recording.bag_dir, "--csv", str(tmp_path / "x")]) == 0
     assert "measurement.csv" in capsys.readouterr().out
-    assert pd.read_csv(tmp_path / "x" / "pedals.csv", index_col="tick").shape == (N, 3)
+    assert pd.read_csv(tmp_path / "x" / "pedals.csv", index_col="tick").shape == (N, 4)  # + log, publish time
     assert main(["export", str(tmp_path / "missing"), "--parquet", str(tmp_path / "y")]) == 1

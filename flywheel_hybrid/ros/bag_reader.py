@@ -9,7 +9,9 @@ lists the MCAP files), one MCAP file, or a killed recorder's ``.mcap.part`` (rea
 
 Control topics become frames indexed by ``tick`` whose columns are the contract labels
 (``flywheel_hybrid.ros.contract``, the signal's fields in contract order) followed by
-``log_time_ns`` (when the recorder received the message).  The recording holds every
+``log_time_ns`` (when the recorder received the message) and ``publish_time_ns`` (when its
+writer published it: the DDS source timestamp, CLOCK_REALTIME).  :func:`chain_times_ms` gives,
+per tick, when each link of the control chain published, after the tick's measurement.  The recording holds every
 message that arrived, refused ones included; a frame keeps only those the contract accepts
 (right length, an integer tick inside the run's window, every field valid), the first one of a tick, and
 says in ``frame.attrs`` how many it left out (``refused``, ``duplicates``); the control topics
@@ -33,7 +35,10 @@ from flywheel_hybrid.ros import contract
 from flywheel_hybrid.ros.bag import METADATA_FILE, RUN_METADATA
 from flywheel_hybrid.ros.record_book import decode_control
 
-__all__ = ["export_frames", "mcap_files", "read_frames"]
+__all__ = ["CHAIN", "chain_times_ms", "export_frames", "mcap_files", "read_frames"]
+
+#: the control chain of one tick, in order: the plant's measurement, then each node's answer
+CHAIN = ("measurement", "pedals", "wheel_demand", "setpoints", "actuator_command")
 
 
 def mcap_files(path: str) -> List[str]:
@@ -98,7 +103,7 @@ class _Table:
         self.refused = 0
         self.duplicates = 0
 
-    def add_control(self, data, log_time_ns: int) -> None:
+    def add_control(self, data, log_time_ns: int, publish_time_ns: int) -> None:
         try:
             tick, values = decode_control(self.topic, data, self.n_ticks)
         except contract.ContractError:
@@ -109,7 +114,7 @@ class _Table:
             return
         self.seen.add(tick)
         self.index.append(tick)
-        self.rows.append(values[1:] + [log_time_ns])
+        self.rows.append(values[1:] + [log_time_ns, publish_time_ns])
 
     def add(self, ros_msg, log_time_ns: int) -> None:
         t = self.topic
@@ -130,9 +135,10 @@ class _Table:
         elif t is contract.DIAGNOSTICS:
             df = pd.DataFrame(self.rows, columns=["node", "state", "level", "values", "log_time_ns"])
         else:
-            df = pd.DataFrame(self.rows, columns=t.labels[1:] + ["log_time_ns"],
+            df = pd.DataFrame(self.rows, columns=t.labels[1:] + ["log_time_ns", "publish_time_ns"],
                               index=pd.Index(self.index, dtype="int64", name="tick"))
             df = df.sort_index()
+            df["publish_time_ns"] = df["publish_time_ns"].astype("int64")
         df.attrs.update(refused=self.refused, duplicates=self.duplicates)
         df["log_time_ns"] = df["log_time_ns"].astype("int64")
         return df
@@ -177,7 +183,7 @@ def read_frames(path: str, topics: Optional[Iterable[str]] = None,
                         continue
                     tables[name] = _Table(topic, window)
                 if tables[name].topic in contract.CONTROL_TOPICS:
-                    tables[name].add_control(message.data, message.log_time)
+                    tables[name].add_control(message.data, message.log_time, message.publish_time)
                     continue
                 if channel.id not in decoders:
                     decoders[channel.id] = factory.decoder_for(channel.message_encoding, schema)
@@ -188,6 +194,35 @@ def read_frames(path: str, topics: Optional[Iterable[str]] = None,
                     continue
                 tables[name].add(ros_msg, message.log_time)
     return {name: t.frame() for name, t in tables.items()}
+
+
+def chain_times_ms(frames: Dict[str, pd.DataFrame], ticks: Iterable[int]) -> Dict[int, Dict[str, float]]:
+    """When each link of the control chain (:data:`CHAIN`) published tick k, in ms after the
+    plant published measurement k (the writers' source timestamps): where a real-time tick's
+    time went, hop by hop.  A tick or a link the recording lacks is left out.
+
+    Parameters
+    ----------
+    frames : dict of str to pandas.DataFrame
+        :func:`read_frames` of a recording.
+    ticks : iterable of int
+        The ticks to look at.
+    """
+    if "measurement" not in frames:
+        return {}
+    t0 = frames["measurement"]["publish_time_ns"]
+    wanted = pd.Index(sorted({int(k) for k in ticks}), dtype="int64").intersection(t0.index)
+    out: Dict[int, Dict[str, float]] = {int(k): {} for k in wanted}
+    for name in CHAIN:
+        df = frames.get(name)
+        if df is None:
+            continue
+        common = wanted.intersection(df.index)
+        # int64 differences first (the stamps are ~1.8e18 ns: as floats they would lose 256 ns)
+        ms = (df.loc[common, "publish_time_ns"] - t0.loc[common]) / 1e6
+        for k, v in ms.items():
+            out[int(k)][name] = round(float(v), 3)
+    return out
 
 
 def export_frames(path: str, out_dir: str, fmt: str) -> List[str]:
