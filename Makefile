@@ -8,8 +8,9 @@ PY     := $(VENV)/bin/python
 # CPython built without --enable-optimizations, see README "Performance"), else python3 on PATH.
 # The ROS 2 wheels need CPython 3.10 .. 3.13.  Override with `make PYTHON=/path/to/python3`.
 PYTHON ?= $(firstword $(wildcard /usr/bin/python3) python3)
-# The batch core also runs on PyPy (Debian's pypy3, Python 3.9; numpy and PyYAML only, no ROS),
-# to the bit the same results and about 12 x faster: `make bench-pypy`, and a test checks it.
+# The batch core also runs on PyPy (Debian's pypy3, Python 3.9; numpy and PyYAML only, no ROS): an
+# optional comparison only (`make pypy-venv`, then `make bench-pypy` or `make bench-cores`), as the
+# compiled core (`make compiled`) is about 4 x faster than PyPy; `make test` does not install it.
 PYPY      ?= pypy3
 VENV_PYPY ?= .venv-pypy
 export AMENT_PREFIX_PATH := $(abspath $(VENV))
@@ -68,16 +69,15 @@ main: $(VENV)/.installed
 
 ## tests: model, contract, inputs, recording, bus, colcon layout, lint (pytest), then the launch tests of
 ## the real graph under colcon (colcon-test).  Each test runs once: `pytest test` alone runs them all too.
-test: $(VENV)/.installed $(VENV_PYPY)/.installed compiler
-	FLYWHEEL_HYBRID_PYPY=$(abspath $(VENV_PYPY))/bin/python $(PY) -m pytest -q -p no:cacheprovider -m "not launch" test
+test: $(VENV)/.installed compiler
+	$(PY) -m pytest -q -p no:cacheprovider -m "not launch" test
 	$(MAKE) colcon-test
 
 ## colcon, as a ROS workspace would build the package and run its launch tests (the processes over DDS)
-colcon-test: $(VENV)/.installed $(VENV_PYPY)/.installed
+colcon-test: $(VENV)/.installed
 	cd $(OUT) 2>/dev/null || mkdir -p $(OUT)
 	colcon --log-base $(OUT)/colcon/log build --base-paths . --build-base $(OUT)/colcon/build \
 	    --install-base $(OUT)/colcon/install
-	FLYWHEEL_HYBRID_PYPY=$(abspath $(VENV_PYPY))/bin/python \
 	colcon --log-base $(OUT)/colcon/log test --base-paths . --build-base $(OUT)/colcon/build \
 	    --install-base $(OUT)/colcon/install --return-code-on-test-failure \
 	    --pytest-args -q -p no:cacheprovider -m launch --event-handlers console_direct+
@@ -99,7 +99,7 @@ bench-batch: $(VENV)/.installed
 bench-cores: $(VENV)/.installed compiler
 	$(PY) scripts/bench.py cores --work-dir $(OUT)/bench_cores --json $(OUT)/bench_cores.json \
 	    $$(command -v $(VENV_PYPY)/bin/python >/dev/null && echo --pypy $(abspath $(VENV_PYPY))/bin/python)
-	PYTHONPATH=$(abspath $(OUT))/bench_cores/compiled $(PY) scripts/bench_sweep.py --json $(OUT)/bench_sweep_compiled.json
+	PYTHONPATH=$(abspath $(OUT))/bench_cores/compiled $(PY) scripts/bench_sweep.py --variants 96 --json $(OUT)/bench_sweep_compiled.json
 
 bench-strategies: $(VENV)/.installed
 	$(PY) scripts/bench_strategies.py
@@ -116,7 +116,7 @@ bench-chain: $(VENV)/.installed
 bench-recording: $(VENV)/.installed
 	$(PY) scripts/bench_recording.py
 
-soak: $(VENV)/.installed $(VENV_PYPY)/.installed
+soak: $(VENV)/.installed
 	$(PY) scripts/soak.py --runs 20 --loaded-runs 5 --make-test --json $(OUT)/soak.json
 
 bench-pypy: $(VENV_PYPY)/.installed

@@ -15,7 +15,7 @@ Printed: runs/s of each at its best round and at its median round, every wall ti
 is shared), the ratios of both, and whether every table equals the serial one.  Beside them, in the
 same rounds, the sweep split over one and over two plain worker processes without Dask
 (``concurrent.futures``, spawned and warmed up the same way): how far this machine itself scales two
-busy processes, which bounds what any 2-worker figure can show.
+busy processes, the reference for the Dask ratio.
 
 FASTSim (an optional benchmark extra, never a dependency of the package) runs when it is
 importable here or in the interpreter ``--fastsim-python`` names: one ECE-15 run of its
@@ -186,7 +186,7 @@ def main(argv=None) -> int:
     print(f"  ratios: dask-2 / dask-1 = {d2 / d1:.2f}, dask-2 / serial = {d2 / s:.2f}, dask-1 / serial = {d1 / s:.2f}")
     p1, p2 = doc["processes_1"]["runs_per_s"], doc["processes_2"]["runs_per_s"]
     print(f"  plain processes, no Dask: 1 {p1:8.2f} runs/s, 2 {p2:8.2f} runs/s; 2 / 1 = {p2 / p1:.2f} "
-          f"(how this machine scales two busy processes: the bound of the Dask ratio)")
+          f"(how this machine scales two busy processes without Dask, for reference)")
     m = {k: doc[k]["runs_per_s_median"] for k in ("serial", "dask_1", "dask_2")}
     print(f"  ratios of the median rounds: dask-2 / dask-1 = {m['dask_2'] / m['dask_1']:.2f}, "
           f"dask-2 / serial = {m['dask_2'] / m['serial']:.2f}, dask-1 / serial = {m['dask_1'] / m['serial']:.2f}")
