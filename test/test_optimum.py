@@ -53,7 +53,8 @@ def test_the_step_model_uses_the_models_engine_and_variator_tables(params, trip_
     np.testing.assert_allclose(trip_model._fuel_on_rows(rows, np.arange(50), tq),
                                [eng._fuel(a, b) for a, b in zip(w, tq)], rtol=1e-12)
     ratio = rng.uniform(0.4, 2.5, 50)
-    np.testing.assert_allclose(trip_model.cvt_efficiency(tq, ratio), [cvt(a, b) for a, b in zip(tq, ratio)], rtol=1e-12)
+    np.testing.assert_allclose(trip_model.cvt_efficiency(tq, ratio), [cvt.at(a, b) for a, b in zip(tq, ratio)],
+                               rtol=1e-12)
     full = [eng.full_load(x) for x in w]
     np.testing.assert_allclose(t_max, full, rtol=1e-12)
 

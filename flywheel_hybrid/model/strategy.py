@@ -39,7 +39,7 @@ BOOST_RATIO: Final = 0.995        # hybrid: CVT this close to its top ratio with
 BOOST_EXIT: Final = 0.9           # back to the flywheel once w_s < BOOST_EXIT * i_max * w_f / i_f
 OVERRUN_TORQUE_NM: Final = -1.0   # any negative engine torque request means overrun (fuel cut-off)
 FULL_TOL_RAD_S: Final = 2.0       # primary this close to w_f^max / i_f counts as a full flywheel: more than the
-#                            0.5-0.7 rad/s the primary trails the cap in hard braking (variator lag + a tick)
+#                                   0.5-0.7 rad/s the primary trails the cap in hard braking (variator lag + a tick)
 FULL_HYST_RAD_S: Final = 4.0      # ... until it has fallen this far below (or the driver drives)
 
 _DIRECT_MODE: Final = float(Mode.DIRECT)
