@@ -88,26 +88,14 @@ def _core() -> str:
     return compiled.status()["core"]
 
 
-_BASE = None
+def _plain_processes(pool, values: dict, vs: list[dict], cycles: dict, n: int) -> float:
+    """Wall time of the sweep split into ``n`` equal parts on ``n`` plain pool processes (no Dask),
+    each part one task of the sweep's own ``run_batch`` on the same base values."""
+    from flywheel_hybrid.studies.sweep import make_jobs, run_batch
 
-
-def _plain_sweep(variants: list[dict]) -> int:
-    """Run ``variants`` serially in this (pool) process; the number of runs (the plain-process baseline)."""
-    global _BASE
-    from flywheel_hybrid.params import load_params
-    from flywheel_hybrid.studies.sweep import sweep
-
-    if _BASE is None:
-        _BASE = load_params(overrides={"driveline": "hybrid"})
-    rows, _ = sweep(_BASE, variants, ["ece15"], ["hybrid"], progress=False)
-    return len(rows)
-
-
-def _plain_processes(pool, vs: list[dict], n: int) -> float:
-    """Wall time of the sweep split into ``n`` equal parts on ``n`` plain pool processes (no Dask)."""
-    parts = [vs[i::n] for i in range(n)]
+    parts = [make_jobs(vs[i::n], ["ece15"], ["hybrid"]) for i in range(n)]
     t0 = time.perf_counter()
-    done = sum(f.result() for f in [pool.submit(_plain_sweep, part) for part in parts])
+    done = sum(len(f.result()) for f in [pool.submit(run_batch, values, part, cycles) for part in parts])
     wall = time.perf_counter() - t0
     if done != len(vs):
         raise RuntimeError(f"plain processes ran {done} of {len(vs)} runs")
@@ -122,7 +110,7 @@ def project_bench(variants: int, repeats: int) -> dict:
 
     from flywheel_hybrid.params import load_params
     from flywheel_hybrid.studies.executors import DaskExecutor
-    from flywheel_hybrid.studies.sweep import Axis, grid_variants, sweep
+    from flywheel_hybrid.studies.sweep import Axis, grid_variants, load_cycles, sweep
 
     base = load_params(overrides={"driveline": "hybrid"})
     vs = grid_variants([Axis("flywheel_inertia_kg_m2", 0.6, 2.4, variants)])
@@ -140,8 +128,9 @@ def project_bench(variants: int, repeats: int) -> dict:
         for n, ex in ((1, ex1), (2, ex2)):
             sweep(base, vs[:n], ["ece15"], ["hybrid"], ex, batch_size=1, progress=False)     # warm-up
         pools = {1: pool1, 2: pool2}
+        values, cycles = dict(base), load_cycles(["ece15"])
         for n, pool in pools.items():
-            _plain_processes(pool, vs[:n], n)                                               # warm-up
+            _plain_processes(pool, values, vs[:n], cycles, n)                               # warm-up
         # the model core each worker imports (the compiled one when this tree has it built, or when
         # PYTHONPATH names a compiled copy: scripts/bench.py cores makes one under out/bench_cores)
         out["worker_cores"] = sorted(set(ex1.client.run(_core).values()) | set(ex2.client.run(_core).values()))
@@ -153,7 +142,7 @@ def project_bench(variants: int, repeats: int) -> dict:
                 walls[name].append(wall)
                 same[name] = same[name] and rows == serial_rows
             for n, pool in pools.items():
-                walls[f"processes_{n}"].append(_plain_processes(pool, vs, n))
+                walls[f"processes_{n}"].append(_plain_processes(pool, values, vs, cycles, n))
     for name, w in walls.items():
         out[name] = {"runs_per_s": variants / min(w), "runs_per_s_median": variants / statistics.median(w),
                      "wall_s_all": w}

@@ -28,7 +28,7 @@ class Mode(enum.IntEnum):
     @classmethod
     def from_clutches(cls, c1: int, c2: int, c3: int) -> "Mode":
         """The mode whose truth-table row is ``(c1, c2, c3)``."""
-        return _BY_INDEX[(4 if c1 else 0) + (2 if c2 else 0) + (1 if c3 else 0)]
+        return _BY_INDEX[_row_index(c1, c2, c3)]
 
 
 _TABLE = {
@@ -52,4 +52,9 @@ MODE_VALUE_BY_INDEX: Final = tuple(float(m) for m in _BY_INDEX)
 def mode_value(c1: int, c2: int, c3: int) -> float:
     """``float(Mode.from_clutches(c1, c2, c3))``, the ``mode`` field of the setpoints, without the
     enum (the steering management sets it every tick; an enum stays a Python object when compiled)."""
-    return MODE_VALUE_BY_INDEX[(4 if c1 else 0) + (2 if c2 else 0) + (1 if c3 else 0)]
+    return MODE_VALUE_BY_INDEX[_row_index(c1, c2, c3)]
+
+
+def _row_index(c1: int, c2: int, c3: int) -> int:
+    """The truth-table row ``(c1, c2, c3)`` as ``4 C1 + 2 C2 + C3`` (any truthy value is closed)."""
+    return (4 if c1 else 0) + (2 if c2 else 0) + (1 if c3 else 0)
