@@ -99,7 +99,7 @@ bench-batch: $(VENV)/.installed
 bench-cores: $(VENV)/.installed compiler
 	$(PY) scripts/bench.py cores --work-dir $(OUT)/bench_cores --json $(OUT)/bench_cores.json \
 	    $$(command -v $(VENV_PYPY)/bin/python >/dev/null && echo --pypy $(abspath $(VENV_PYPY))/bin/python)
-	PYTHONPATH=$(abspath $(OUT))/bench_cores/compiled $(PY) scripts/bench_sweep.py --variants 96 --json $(OUT)/bench_sweep_compiled.json
+	PYTHONPATH=$(abspath $(OUT))/bench_cores/compiled $(PY) scripts/bench_sweep.py --variants 384 --json $(OUT)/bench_sweep_compiled.json
 
 bench-strategies: $(VENV)/.installed
 	$(PY) scripts/bench_strategies.py

@@ -39,8 +39,14 @@ again = pickle.loads(pickle.dumps(cycle))
 m = Measurement(*(float(i) for i in range(14)))
 pickles = {"cycle": again == cycle and again.speed(100.5) == cycle.speed(100.5),
            "measurement": pickle.loads(pickle.dumps(m)) == m}
+# the records made every tick: which of them the garbage collector tracks
+import gc
+from flywheel_hybrid.model.plant import StepTorques
+from flywheel_hybrid.model.signals import ALL_SIGNALS
+tracked = {cls.__name__: gc.is_tracked(cls(*(float(i) for i in range(n))))
+           for cls, n in [(c, len(c.FIELDS)) for c in ALL_SIGNALS] + [(StepTorques, 10)]}
 with open(sys.argv[1], "wb") as f:
-    pickle.dump({"status": compiled.status(), "results": out, "pickles": pickles}, f)
+    pickle.dump({"status": compiled.status(), "results": out, "pickles": pickles, "tracked": tracked}, f)
 """
 
 
@@ -97,6 +103,32 @@ def test_each_copy_runs_the_core_it_claims(both_cores):
 def test_what_a_sweep_ships_to_its_workers_pickles_in_both_cores(both_cores):
     for core in both_cores:
         assert core["pickles"] == {"cycle": True, "measurement": True}, core["status"]
+
+
+def test_the_compiled_per_tick_records_are_outside_the_garbage_collector(both_cores):
+    # @mypyc_attr(acyclic=True, free_list_len=1): floats only, so no reference cycle can go through
+    # them; the compiled core neither tracks them nor allocates them anew each tick
+    interpreted, built = both_cores
+    assert set(built["tracked"]) == {"Measurement", "Pedals", "WheelDemand", "Setpoints", "ActuatorCommand",
+                                     "StepTorques"}
+    assert not any(built["tracked"].values()), built["tracked"]
+    assert all(interpreted["tracked"].values()), interpreted["tracked"]     # plain Python objects
+
+
+def test_the_interpreted_core_runs_without_mypys_extensions(both_cores, tmp_path):
+    # the compiler's class attributes come from mypy_extensions, a dependency of the compiler only
+    copy_dir = compiled.build_copy(str(tmp_path / "plain"), REPO, compiled=False)
+    script = ("import json, sys; sys.modules['mypy_extensions'] = None\n"
+              "from flywheel_hybrid.model.sim import run\nfrom flywheel_hybrid.params import load_params\n"
+              "print(json.dumps(run(load_params(overrides={'driveline': 'hybrid'}), 'ece15', history=False)"
+              "['fuel_l_per_100km']))")
+    env = dict(os.environ, PYTHONPATH=copy_dir)
+    env.pop("FLYWHEEL_HYBRID_COMPILE", None)
+    proc = subprocess.run([sys.executable, "-c", script], cwd=copy_dir, env=env, stdout=subprocess.PIPE,
+                          stderr=subprocess.STDOUT, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stdout[-3000:]
+    ref = both_cores[0]["results"]['ece15 {"driveline": "hybrid"}']["fuel_l_per_100km"]
+    assert proc.stdout.strip().splitlines()[-1] == json.dumps(ref)
 
 
 def test_the_compiled_core_gives_the_interpreted_results_to_the_bit(both_cores):

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 from typing import Final
 
+from flywheel_hybrid.model.compiled import mypyc_attr
 from flywheel_hybrid.model.constants import G_M_S2
 from flywheel_hybrid.model.engine import EngineMap, flywheel_gear_ratio
 from flywheel_hybrid.model.clutch_locks import PrimaryGroup
@@ -47,8 +48,12 @@ C3_BREAK_MARGIN: Final = 1.0001            # a locked C3 slips once its torque e
 STALL_GRACE_S: Final = 0.5                 # an engine that has run this long can stall
 
 
+@mypyc_attr(acyclic=True, free_list_len=1)
 class StepTorques:
-    """The torques [Nm] and fuel rate [g/s] of one step, evaluated at the step's start state."""
+    """The torques [Nm] and fuel rate [g/s] of one step, evaluated at the step's start state.
+
+    One is made each step: floats only, so compiled it is outside the garbage collector and reuses
+    the last step's freed instance (``flywheel_hybrid.model.compiled``, ``mypyc_attr``)."""
 
     def __init__(self, fuel_rate_g_s: float, engine: float, flywheel_loss: float, pump: float, c1: float,
                  c2: float, c3: float, aero: float, rolling: float, brake: float) -> None:

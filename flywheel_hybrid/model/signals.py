@@ -12,6 +12,8 @@ from __future__ import annotations
 import math
 from typing import ClassVar, Final, NamedTuple, Sequence
 
+from flywheel_hybrid.model.compiled import mypyc_attr
+
 
 class Field(NamedTuple):
     """One element of a signal: name, SI unit, inclusive valid range, meaning."""
@@ -27,6 +29,7 @@ class SignalError(ValueError):
     """A signal was refused; the message names the signal, the element and the reason."""
 
 
+@mypyc_attr(acyclic=True)
 class Signal:
     """Base of the signal records.
 
@@ -34,6 +37,9 @@ class Signal:
     order (what the type checker and the compiled core see; a plain ``__init__`` compiles to native
     code, where a dataclass's generated one would stay interpreted), and ``FIELDS`` says for each
     its name, unit, range and meaning (the contract), checked at import against the constructor.
+    The loop makes one record of each kind every tick: a record holds floats only, so compiled it
+    is outside the garbage collector and reuses the last tick's freed instance
+    (``@mypyc_attr(acyclic=True, free_list_len=1)``, :mod:`flywheel_hybrid.model.compiled`).
     """
 
     FIELDS: ClassVar[tuple[Field, ...]] = ()
@@ -91,6 +97,7 @@ def _contract(record: type, fields: tuple[Field, ...]) -> tuple[Field, ...]:
     return fields
 
 
+@mypyc_attr(acyclic=True, free_list_len=1)
 class Measurement(Signal):
     """What the driveline (plant or vehicle bus) reports each tick."""
 
@@ -132,6 +139,7 @@ Measurement.FIELDS = _contract(Measurement, (
 ))
 
 
+@mypyc_attr(acyclic=True, free_list_len=1)
 class Pedals(Signal):
     """Driver's pedal positions."""
 
@@ -146,6 +154,7 @@ Pedals.FIELDS = _contract(Pedals, (
 ))
 
 
+@mypyc_attr(acyclic=True, free_list_len=1)
 class WheelDemand(Signal):
     """Pedal translation output, eq. (6)."""
 
@@ -160,6 +169,7 @@ WheelDemand.FIELDS = _contract(WheelDemand, (
 ))
 
 
+@mypyc_attr(acyclic=True, free_list_len=1)
 class Setpoints(Signal):
     """Steering management output, eqs. (9)-(11) and the clutch table."""
 
@@ -194,6 +204,7 @@ Setpoints.FIELDS = _contract(Setpoints, (
 ))
 
 
+@mypyc_attr(acyclic=True, free_list_len=1)
 class ActuatorCommand(Signal):
     """Component controllers' commands: what a real driveline takes."""
 
