@@ -15,6 +15,12 @@ plant's own loop wall time / ticks.  Every process runs with ROS_AUTOMATIC_DISCO
 LOCALHOST and a domain of the block from FLYWHEEL_TEST_DOMAIN_BASE (default 160).  The runs
 alternate (chain, graph, graph without recorder, graph with executor) ``--repeats`` times; median, min and max
 are printed (the machine is shared), and the ratios of the medians.
+
+Beside the ratios, the cost per delivery: a tick of the chain delivers ``HOPS`` messages; a tick of
+the graph delivers each control topic's message (and ``/clock``) to every subscriber the contract
+names in that graph (``deliveries_per_tick``, from ``flywheel_hybrid.ros.contract``: the
+measurement to five readers, the others to their next node and the recorder).  Median ms per tick
+divided by deliveries per tick is the cost of one delivery in each set-up.
 """
 from __future__ import annotations
 
@@ -145,6 +151,14 @@ def graph(cycle_csv: str, domain_id: int, record_dir: str, recorder: bool, spin_
     return 1000.0 * g["plant"]["wall_s"] / g["plant"]["ticks"]
 
 
+def deliveries_per_tick(nodes: tuple[str, ...]) -> int:
+    """Messages a lockstep tick of the graph of ``nodes`` delivers: each control topic and ``/clock``
+    to every subscriber the contract names in that graph (``/diagnostics`` is periodic, not per tick)."""
+    from flywheel_hybrid.ros import contract
+
+    return sum(len(contract.expected_subscribers(t, nodes)) for t in contract.CONTROL_TOPICS + (contract.CLOCK,))
+
+
 def _stats(xs: list[float]) -> str:
     return f"median {statistics.median(xs):6.3f}  min {min(xs):6.3f}  max {max(xs):6.3f}  ({len(xs)} runs)"
 
@@ -184,11 +198,19 @@ def main(argv=None) -> int:
           f"without recorder {med['graph_no_recorder'] / med['chain']:.2f}")
     print(f"  ratio executor / wait set (spin_mode) = {med['graph_executor'] / med['graph']:.2f} "
           f"(per repeat {', '.join(f'{e / g:.2f}' for e, g in zip(res['graph_executor'], res['graph']))})")
+    from flywheel_hybrid.ros.launcher import NODES
+
+    deliveries = {"chain": HOPS, "graph": deliveries_per_tick(NODES),
+                  "graph_no_recorder": deliveries_per_tick(tuple(n for n in NODES if n != "recorder"))}
+    per_delivery = {k: med[k] / n for k, n in deliveries.items()}
+    print("  ms per delivery (median ms per tick / deliveries per tick): "
+          + ", ".join(f"{k} {per_delivery[k]:.3f} ({n} a tick)" for k, n in deliveries.items()))
     print(f"  fuel [g] per variant (equal to the bit when the spin mode changes nothing): {FUEL_G}")
     if args.json:
         os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
         with open(args.json, "w", encoding="utf-8") as f:
-            json.dump({"ticks": args.ticks, "ms_per_tick": res, "median": med, "fuel_g": FUEL_G}, f, indent=2)
+            json.dump({"ticks": args.ticks, "ms_per_tick": res, "median": med, "fuel_g": FUEL_G,
+                       "deliveries_per_tick": deliveries, "ms_per_delivery": per_delivery}, f, indent=2)
     return 0
 
 
