@@ -60,6 +60,42 @@ def test_an_unnamed_writer_is_handed_on_unnamed_after_the_wait(monkeypatch):
     assert got == [(b"m0", None)]
 
 
+def test_while_the_node_discovers_its_edges_an_unnamed_writer_waits_however_long(monkeypatch):
+    # a restarted node: the transient-local history arrives before discovery names the plant, and
+    # on a loaded machine that took longer than SENDER_RESOLVE_S (a soak run failed so)
+    monkeypatch.setattr(senders, "SENDER_RESOLVE_S", 0.05)
+    table, got, discovering = NameTable(), [], [True]
+    hold = HeldForSender(table, lambda raw, info, name: got.append((raw, name)), discovering=lambda: discovering[0])
+    hold(b"m0", {"gid": b"p"})
+    time.sleep(0.08)                               # longer than the wait, still discovering: held
+    hold.flush()
+    assert got == [] and len(hold.held) == 1
+    table.names[b"p"] = "plant_simulator"          # discovery names the writer ...
+    discovering[0] = False                         # ... and the node's edges are all matched
+    hold.flush()
+    assert got == [(b"m0", "plant_simulator")] and not hold.held
+
+
+def test_after_discovery_the_wait_for_a_name_counts_from_the_readiness(monkeypatch):
+    monkeypatch.setattr(senders, "SENDER_RESOLVE_S", 0.05)
+    table, got, discovering = NameTable(), [], [True]
+    hold = HeldForSender(table, lambda raw, info, name: got.append((raw, name)), discovering=lambda: discovering[0])
+    hold(b"m0", {"gid": b"x"})                     # a writer the graph never names
+    time.sleep(0.08)
+    discovering[0] = False
+    hold.flush()                                   # ready now: the wait starts now, not at the arrival
+    assert got == []
+    time.sleep(0.06)
+    hold.flush()
+    assert got == [(b"m0", None)]
+    hold(b"m1", {"gid": b"x"})                     # after readiness a message gets the plain wait
+    hold.flush()
+    assert got == [(b"m0", None)]
+    time.sleep(0.06)
+    hold.flush()
+    assert got == [(b"m0", None), (b"m1", None)]
+
+
 def test_a_flood_from_an_unnamed_writer_is_bounded(monkeypatch):
     monkeypatch.setattr(senders, "PENDING_MAX", 10)
     hold, table, got = _hold()

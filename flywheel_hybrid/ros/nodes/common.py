@@ -165,7 +165,7 @@ class GraphNode(Node):
         name | None)`` in arrival order, each once the graph names its writer
         (``senders.HeldForSender``; the spin loop flushes, ``flush_held(final=True)`` ends the wait).
         ``on_arrival(raw, info)``, if given, sees every message at once, before it is held."""
-        hold = HeldForSender(self.senders, deliver)
+        hold = HeldForSender(self.senders, deliver, discovering=lambda: not self.ready)
 
         def cb(raw: bytes, info: dict) -> None:
             self.last_input_s = time.monotonic()

@@ -7,7 +7,9 @@ from collections import deque
 from rclpy.node import Node
 
 REFRESH_MIN_S = 0.1            # the writers' node names are re-read from the graph at most this often
-SENDER_RESOLVE_S = 1.0         # a message whose writer the graph cannot name within this is delivered unnamed
+# a message whose writer the graph cannot name within this (counted from the node's readiness at the
+# earliest) is delivered unnamed
+SENDER_RESOLVE_S = 1.0
 PENDING_MAX = 1000             # messages held per subscription while their writers' names are unknown
 
 
@@ -48,17 +50,27 @@ class HeldForSender:
     has arrived (a late joiner gets the transient-local history at once, and a start-up race can
     beat the name by a few milliseconds).  Such a message is held, not refused, and so is
     everything after it on the subscription, so order is kept; ``flush`` (called by the node's
-    spin loop) hands the held messages on as their names become known.  A message is handed on
-    with ``None`` for its name once the graph could not name its writer within
-    ``SENDER_RESOLVE_S``, when more than ``PENDING_MAX`` are held, or on ``flush(final=True)``
-    (the node closing), so nothing stays held for ever and nothing is dropped unseen.
+    spin loop) hands the held messages on as their names become known.
+
+    While ``discovering()`` is true (the node is not ready: discovery has not matched all its
+    edges, so the graph may not know the names of its writers yet) a held message waits for its
+    name however long that takes: a node restarted into a lockstep run (a soak of ``make test``)
+    got the plant's measurement 2.7 s before its edges were all matched, refused it as unnamed
+    after 1 s, and a lockstep measurement is never sent again (the run timed out).  From the
+    node's readiness on, a message is handed on with ``None`` for its name once the graph could
+    not name its writer within ``SENDER_RESOLVE_S`` (of its arrival, or of the readiness if it
+    came before); and always when more than ``PENDING_MAX`` are held, or on
+    ``flush(final=True)`` (the node closing), so nothing stays held for ever and nothing is
+    dropped unseen.
     """
 
-    def __init__(self, senders: Senders, deliver):
+    def __init__(self, senders: Senders, deliver, discovering=lambda: False):
         self.senders = senders
         self.deliver = deliver          # deliver(raw, info, name | None)
+        self.discovering = discovering  # () -> True while the node's edges are not all matched
         self.sub = None                 # set once the subscription exists
         self.held: deque = deque()      # (raw, info, arrival time [s, monotonic])
+        self.settled_at: float | None = None    # when discovering() was first seen false
 
     def __call__(self, raw, info) -> None:
         if not self.held:
@@ -74,11 +86,18 @@ class HeldForSender:
         while self.held:
             raw, info, t_in = self.held[0]
             name = self.senders.name_of(self.sub, info, fresh=final)
-            if (name is None and not final and time.monotonic() - t_in < SENDER_RESOLVE_S
-                    and len(self.held) <= PENDING_MAX):
+            if name is None and not final and len(self.held) <= PENDING_MAX and self._may_wait(t_in):
                 return
             self.held.popleft()
             self.deliver(raw, info, name)
+
+    def _may_wait(self, t_in: float) -> bool:
+        """May a message that arrived at ``t_in`` wait on for its writer's name?"""
+        if self.settled_at is None:
+            if self.discovering():
+                return True
+            self.settled_at = time.monotonic()
+        return time.monotonic() - max(t_in, self.settled_at) < SENDER_RESOLVE_S
 
 
 def _gid(info: dict) -> bytes:
