@@ -24,9 +24,9 @@ class NameTable:
         return self.names.get(info["gid"])
 
 
-def _hold():
+def _hold(discovering=lambda: False):
     table, got = NameTable(), []
-    hold = HeldForSender(table, lambda raw, info, name: got.append((raw, name)))
+    hold = HeldForSender(table, lambda raw, info, name: got.append((raw, name)), discovering=discovering)
     return hold, table, got
 
 
@@ -64,8 +64,8 @@ def test_while_the_node_discovers_its_edges_an_unnamed_writer_waits_however_long
     # a restarted node: the transient-local history arrives before discovery names the plant, and
     # on a loaded machine that took longer than SENDER_RESOLVE_S (a soak run failed so)
     monkeypatch.setattr(senders, "SENDER_RESOLVE_S", 0.05)
-    table, got, discovering = NameTable(), [], [True]
-    hold = HeldForSender(table, lambda raw, info, name: got.append((raw, name)), discovering=lambda: discovering[0])
+    discovering = [True]
+    hold, table, got = _hold(lambda: discovering[0])
     hold(b"m0", {"gid": b"p"})
     time.sleep(0.08)                               # longer than the wait, still discovering: held
     hold.flush()
@@ -78,8 +78,8 @@ def test_while_the_node_discovers_its_edges_an_unnamed_writer_waits_however_long
 
 def test_after_discovery_the_wait_for_a_name_counts_from_the_readiness(monkeypatch):
     monkeypatch.setattr(senders, "SENDER_RESOLVE_S", 0.05)
-    table, got, discovering = NameTable(), [], [True]
-    hold = HeldForSender(table, lambda raw, info, name: got.append((raw, name)), discovering=lambda: discovering[0])
+    discovering = [True]
+    hold, table, got = _hold(lambda: discovering[0])
     hold(b"m0", {"gid": b"x"})                     # a writer the graph never names
     time.sleep(0.08)
     discovering[0] = False
