@@ -41,9 +41,10 @@ os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 from can_remote.websocket import WebsocketClosed  # noqa: E402
 
 from flywheel_hybrid.bus.codec import Codec  # noqa: E402
+from flywheel_hybrid.bus.realtime import apply_receive_realtime  # noqa: E402
 from flywheel_hybrid.bus.transport import open_port  # noqa: E402
 from flywheel_hybrid.ros.dds_profile import use_shipped_profile  # noqa: E402
-from flywheel_hybrid.params import default_config_files  # noqa: E402
+from flywheel_hybrid.params import default_config_files, load_params  # noqa: E402
 from flywheel_hybrid.ros import contract  # noqa: E402
 from flywheel_hybrid.ros.graph import BUS_PORT_BASE  # noqa: E402
 from flywheel_hybrid.ros.launcher import run_graph, run_timing  # noqa: E402
@@ -89,6 +90,10 @@ class Listener:
                                       lambda m: self.first_meas.set(), control_qos())
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
+        # its receive threads at the control priority, as the recorder's: a reader on the normal
+        # scheduler can hold the lock the timed publishers take to hand it a message
+        self.realtime = apply_receive_realtime(load_params().realtime_priority,
+                                               lambda line: print(f"[bench_bus] {line}", file=sys.stderr))
         self.stop = threading.Event()
         self.threads = [threading.Thread(target=self._spin, daemon=True)]
         if channel is not None:

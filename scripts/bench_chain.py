@@ -133,12 +133,19 @@ def synthetic_cycle(path: str, duration_s: float) -> None:
 FUEL_G: dict[str, float] = {}      # graph variant -> fuel of its runs (the variants must agree to the bit)
 
 
+def graph_nodes(recorder: bool) -> tuple[str, ...]:
+    """The launcher's nodes, with or without the recorder."""
+    from flywheel_hybrid.ros.launcher import NODES
+
+    return NODES if recorder else tuple(n for n in NODES if n != "recorder")
+
+
 def graph(cycle_csv: str, domain_id: int, record_dir: str, recorder: bool, spin_mode: str = "waitset") -> float:
     """ms per tick of one lockstep graph run (the plant's loop wall time / ticks)."""
     from flywheel_hybrid.params import default_config_files
-    from flywheel_hybrid.ros.launcher import NODES, run_graph
+    from flywheel_hybrid.ros.launcher import run_graph
 
-    nodes = NODES if recorder else tuple(n for n in NODES if n != "recorder")
+    nodes = graph_nodes(recorder)
     g = run_graph("hybrid", cycle_csv, False, default_config_files(), {"spin_mode": spin_mode}, record_dir,
                   domain_id, 900.0, log=lambda *a: None, nodes=nodes)
     if g["outcome"] != "done":
@@ -198,10 +205,8 @@ def main(argv=None) -> int:
           f"without recorder {med['graph_no_recorder'] / med['chain']:.2f}")
     print(f"  ratio executor / wait set (spin_mode) = {med['graph_executor'] / med['graph']:.2f} "
           f"(per repeat {', '.join(f'{e / g:.2f}' for e, g in zip(res['graph_executor'], res['graph']))})")
-    from flywheel_hybrid.ros.launcher import NODES
-
-    deliveries = {"chain": HOPS, "graph": deliveries_per_tick(NODES),
-                  "graph_no_recorder": deliveries_per_tick(tuple(n for n in NODES if n != "recorder"))}
+    deliveries = {"chain": HOPS, "graph": deliveries_per_tick(graph_nodes(True)),
+                  "graph_no_recorder": deliveries_per_tick(graph_nodes(False))}
     per_delivery = {k: med[k] / n for k, n in deliveries.items()}
     print("  ms per delivery (median ms per tick / deliveries per tick): "
           + ", ".join(f"{k} {per_delivery[k]:.3f} ({n} a tick)" for k, n in deliveries.items()))

@@ -102,8 +102,10 @@ def test_flywheel_loss_linear_seed_values(w_f, loss_w):
 def test_energy_books_have_one_field_per_book_key():
     """Every book the plant adds to is one of BOOK_KEYS (the residual sums exactly those), in that order."""
     import ast
-    import flywheel_hybrid.model.books as books_module
-    src = os.path.splitext(books_module.__file__)[0] + ".py"        # the source, also of a compiled module
+    import flywheel_hybrid.model as model_package
+    # the source beside the package's (uncompiled) __init__: a module mypyc compiled in place reports
+    # a __file__ of its own (``model/flywheel_hybrid/model/books.cpython-311-...so``), not the .py
+    src = os.path.join(os.path.dirname(model_package.__file__), "books.py")
     tree = ast.parse(open(src, encoding="utf-8").read())
     init = next(f for c in tree.body if isinstance(c, ast.ClassDef) and c.name == "EnergyBooks"
                 for f in c.body if isinstance(f, ast.FunctionDef) and f.name == "__init__")

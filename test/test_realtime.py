@@ -45,6 +45,10 @@ node.destroy_node()
 rclpy.shutdown()
 """
 
+RECEIVE_ONLY_NODE = DDS_NODE.replace("from flywheel_hybrid.bus.realtime import apply_realtime",
+                                     "from flywheel_hybrid.bus.realtime import apply_receive_realtime") \
+    .replace("done = apply_realtime(20, False, warnings.append)", "done = apply_receive_realtime(20, warnings.append)")
+
 SPINNER = POLICIES + """
 import threading, time
 from flywheel_hybrid.bus import realtime
@@ -134,3 +138,25 @@ def test_the_guard_takes_the_priority_of_a_spinning_middleware_thread(fifo):
     assert by_name(r["after"], "dds.shm.61001") == [[os.SCHED_OTHER, 0, realtime.MIDDLEWARE_NICE]], r["after"]
     assert by_name(r["after"], "dds.udp.61002") == [[os.SCHED_FIFO, 20, realtime.MIDDLEWARE_NICE]], r["after"]
     assert by_name(r["after"], "dds.asyn.0.0") == [[os.SCHED_OTHER, 0, realtime.MIDDLEWARE_NICE]], r["after"]
+
+
+def test_off_the_control_path_only_the_receive_threads_run_fifo(fifo):
+    """The recorder's set-up: its receive threads (they take the lock a publisher takes to hand them a
+    message) at SCHED_FIFO under the guard; its own thread and the other DDS threads as they were."""
+    r = run_child(RECEIVE_ONLY_NODE, DOMAIN + 36)
+    threads, done = r["threads"], r["done"]
+    receive = [v for k, v in threads.items() if realtime.is_receive_thread(k.split("#")[0])]
+    assert receive, threads
+    assert not done["sched_fifo"] and done["middleware_nice"] is None and not done["mlockall"], r
+    main = by_name(threads, "python")
+    assert main and all(v[0] == os.SCHED_OTHER and v[2] == 0 for v in main), threads
+    others = [v for k, v in threads.items() if k.startswith("dds.") and not realtime.is_receive_thread(k.split("#")[0])]
+    assert others and all(v[0] == os.SCHED_OTHER and v[2] == 0 for v in others), threads
+    if not fifo:
+        assert not done["receive_threads_fifo"] and r["warnings"], r
+        assert all(v[0] == os.SCHED_OTHER for v in receive), threads
+        return
+    assert sorted(done["receive_threads_fifo"]) == sorted(
+        k.split("#")[0] for k in threads if realtime.is_receive_thread(k.split("#")[0])), r
+    assert all(v[:2] == [os.SCHED_FIFO, 20] for v in receive), threads
+    assert by_name(threads, realtime.GUARD_THREAD_NAME) == [[os.SCHED_FIFO, 21, 0]], threads

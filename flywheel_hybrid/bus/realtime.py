@@ -4,7 +4,9 @@ SCHED_FIFO goes to the calling thread - the process's control loop - and to the 
 starts afterwards (they inherit it).  Of the threads that exist already (a graph node calls this
 once its node is built: the middleware's), only the ones every message passes through - Fast
 DDS's receive threads, :data:`RECEIVE_THREAD_PREFIXES` - get SCHED_FIFO too; the others
-(discovery, events, the async writers) get nice ``MIDDLEWARE_NICE``.
+(discovery, events, the async writers) get nice ``MIDDLEWARE_NICE``.  A process off the control
+path that control messages still reach (the recorder) gets SCHED_FIFO for its receive threads
+only (:func:`apply_receive_realtime`: they hold a lock its publishers share).
 
 A :class:`CpuGuard` thread (SCHED_FIFO one priority above the control thread, asleep but for a
 few microseconds per period) bounds what the middleware's real-time threads may take: one that
@@ -95,6 +97,30 @@ def apply_realtime(priority: int, lock_memory: bool, warn: Callable[[str], None]
         gc.freeze()
         gc.disable()
         done["gc_frozen"] = True
+    return done
+
+
+def apply_receive_realtime(priority: int, warn: Callable[[str], None]) -> dict:
+    """SCHED_FIFO at ``priority`` for this process's middleware receive threads only, under the
+    guard; the calling thread and the others stay on the normal scheduler.
+
+    For a process off the control path that the control messages still pass into (the recorder,
+    a benchmark's listener).  Why: a publisher puts each message into every reader's
+    shared-memory port under that port's interprocess mutex, and the reader's receive thread
+    takes the same mutex when it wakes (Fast DDS ``SharedMemGlobal::Port``: ``try_push`` /
+    ``wait_pop``); the mutex does not inherit priority, so a receive thread on the normal
+    scheduler that is preempted (by a load, say) while it holds it makes a SCHED_FIFO publisher
+    wait for as long (priority inversion).  At SCHED_FIFO the receive thread holds it for
+    microseconds.  Returns the same document as :func:`apply_realtime` (``sched_fifo`` false:
+    the process's own threads are not real-time).
+    """
+    done = {"sched_fifo": False, "middleware_nice": None, "receive_threads_fifo": [], "guard_demoted": [],
+            "mlockall": False, "gc_frozen": False}
+    if priority > 0:
+        fifo = _promote_receive_threads(priority, warn)
+        done["receive_threads_fifo"] = sorted(fifo.values())
+        if fifo:
+            CpuGuard(fifo, priority, done, warn).start()
     return done
 
 

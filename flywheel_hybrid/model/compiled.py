@@ -25,8 +25,9 @@ from typing import Any
 # ``@mypyc_attr(acyclic=True, free_list_len=1)`` marks the records the loop makes every tick (the
 # signals, the plant's step torques): they hold floats only, so no reference cycle can pass through
 # them, and the compiled core neither hands them to the garbage collector nor allocates a new one
-# while the record of the last tick is freed (it keeps one freed instance per class).  This took a
-# third off a compiled ECE-15 run (docs/PERFORMANCE.md); uncompiled, the decorator does nothing.
+# while the record of the last tick is freed (it keeps one freed instance per class).  This took
+# about 30 % off a compiled ECE-15 run (12.4 -> 8.8 ms side by side, CHANGELOG); uncompiled, the
+# decorator does nothing.
 try:
     from mypy_extensions import mypyc_attr
 except ImportError:                    # mypy's extensions are not installed: the core runs uncompiled

@@ -35,12 +35,12 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-from rclpy.serialization import deserialize_message
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray
 
 from flywheel_hybrid.bus import realtime
 from flywheel_hybrid.params import Params
 from flywheel_hybrid.ros import contract
+from flywheel_hybrid.ros.cdr import CdrError, Float64MultiArrayEncoder, decode_float64_multiarray_cdr
 from flywheel_hybrid.ros.nodes import parameters as node_parameters
 # health and the sender check live in their modules; these names stay importable from here
 from flywheel_hybrid.ros.nodes.health import (HEALTH_PERIOD_S, LEVEL, _text, diagnostics_qos,  # noqa: F401
@@ -58,12 +58,13 @@ def control_qos() -> QoSProfile:
 
 def decode_raw(topic: contract.Topic, raw: bytes):
     """(tick, signal) from the serialized bytes of a contract message, or ContractError -
-    whatever the bytes are (the one decode path of a node's input)."""
+    whatever the bytes are (the one decode path of a node's input, the recorder's CDR walk:
+    ``flywheel_hybrid.ros.cdr``; no message object is built)."""
     try:
-        msg = deserialize_message(raw, Float64MultiArray)
-    except Exception as e:  # noqa: BLE001 - undecodable bytes of any kind are a refusal
-        raise contract.ContractError(f"{topic.name}: undecodable message ({type(e).__name__})") from None
-    return contract.decode(topic, msg.data)
+        data = decode_float64_multiarray_cdr(raw)
+    except CdrError as e:
+        raise contract.ContractError(f"{topic.name}: undecodable message ({e})") from None
+    return contract.decode(topic, data)
 
 
 def graph_nodes_of(p: Params) -> tuple[str, ...]:
@@ -116,13 +117,12 @@ class GraphNode(Node):
     def contract_pub(self, topic: contract.Topic):
         """Publisher of a contract topic; returns ``publish(tick, signal)``."""
         pub = self.create_publisher(Float64MultiArray, topic.name, control_qos())
-        dim = [MultiArrayDimension(label=topic.signal.__name__, size=topic.size, stride=topic.size)]
+        # the CDR bytes of the Float64MultiArray (layout: one dimension named after the signal),
+        # written directly and published as they are (``ros.cdr``: no message object per tick)
+        encoder = Float64MultiArrayEncoder([(topic.signal.__name__, topic.size, topic.size)])
 
         def publish(tick: int, sig) -> None:
-            msg = Float64MultiArray()
-            msg.layout.dim = dim
-            msg.data = contract.encode(tick, sig)
-            pub.publish(msg)
+            pub.publish(encoder.encode(contract.encode(tick, sig)))
 
         publish.pub = pub
         self._pubs.append((topic, pub))
@@ -344,12 +344,17 @@ class GraphNode(Node):
 
     def apply_realtime(self) -> dict:
         """Real-time mode (``bus.realtime.apply_realtime``, shared with the bus-side vehicle) unless
-        lockstep or off the critical path;
-        returns what was applied (also reported in the node's health)."""
-        if self.p.lockstep or not self.REALTIME_CRITICAL:
+        lockstep; a node off the critical path gets SCHED_FIFO for its middleware receive threads
+        only (``bus.realtime.apply_receive_realtime``: the control nodes' publishers share a lock
+        with them).  Returns what was applied (also reported in the node's health)."""
+        if self.p.lockstep:
             return {"sched_fifo": False, "mlockall": False, "gc_frozen": False}
-        done = self._health_extra["realtime"] = realtime.apply_realtime(
-            self.p.realtime_priority, self.p.realtime_lock_memory, self.get_logger().warning)
+        if not self.REALTIME_CRITICAL:
+            done = realtime.apply_receive_realtime(self.p.realtime_priority, self.get_logger().warning)
+        else:
+            done = realtime.apply_realtime(self.p.realtime_priority, self.p.realtime_lock_memory,
+                                           self.get_logger().warning)
+        self._health_extra["realtime"] = done
         return done
 
     # -------------------------------------------------------------- lifetime

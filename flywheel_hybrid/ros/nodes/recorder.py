@@ -53,7 +53,7 @@ CSV_FIELDS = ("tick",) + tuple(Measurement.labels())
 
 
 class RecorderNode(GraphNode):
-    REALTIME_CRITICAL = False      # off the control path: normal scheduler, normal GC
+    REALTIME_CRITICAL = False      # off the control path: normal scheduler, normal GC (receive threads: FIFO)
 
     def __init__(self):
         super().__init__("recorder")
