@@ -70,8 +70,7 @@ def apply_realtime(priority: int, lock_memory: bool, warn: Callable[[str], None]
         (names of threads the guard has demoted so far: the guard updates it), ``mlockall``,
         ``gc_frozen``: what was applied.
     """
-    done = {"sched_fifo": False, "middleware_nice": None, "receive_threads_fifo": [], "guard_demoted": [],
-            "mlockall": False, "gc_frozen": False}
+    done = _nothing_applied()
     if priority > 0:
         try:
             # 0: this thread only (Linux); the threads it starts later inherit, the middleware's do not
@@ -81,10 +80,7 @@ def apply_realtime(priority: int, lock_memory: bool, warn: Callable[[str], None]
             warn(f"real-time scheduling refused ({e}): normal scheduler")
         if done["sched_fifo"]:
             done["middleware_nice"] = _renice_other_threads(MIDDLEWARE_NICE, warn)
-            fifo = _promote_receive_threads(priority, warn)
-            done["receive_threads_fifo"] = sorted(fifo.values())
-            if fifo:
-                CpuGuard(fifo, priority, done, warn).start()
+            _guarded_receive_threads(priority, done, warn)
     if lock_memory:
         try:
             libc = ctypes.CDLL(None, use_errno=True)
@@ -114,14 +110,24 @@ def apply_receive_realtime(priority: int, warn: Callable[[str], None]) -> dict:
     microseconds.  Returns the same document as :func:`apply_realtime` (``sched_fifo`` false:
     the process's own threads are not real-time).
     """
-    done = {"sched_fifo": False, "middleware_nice": None, "receive_threads_fifo": [], "guard_demoted": [],
-            "mlockall": False, "gc_frozen": False}
+    done = _nothing_applied()
     if priority > 0:
-        fifo = _promote_receive_threads(priority, warn)
-        done["receive_threads_fifo"] = sorted(fifo.values())
-        if fifo:
-            CpuGuard(fifo, priority, done, warn).start()
+        _guarded_receive_threads(priority, done, warn)
     return done
+
+
+def _nothing_applied() -> dict:
+    """The document of :func:`apply_realtime` before any step is applied."""
+    return {"sched_fifo": False, "middleware_nice": None, "receive_threads_fifo": [], "guard_demoted": [],
+            "mlockall": False, "gc_frozen": False}
+
+
+def _guarded_receive_threads(priority: int, done: dict, warn: Callable[[str], None]) -> None:
+    """SCHED_FIFO at ``priority`` for the receive threads, a :class:`CpuGuard` over them; noted in ``done``."""
+    fifo = _promote_receive_threads(priority, warn)
+    done["receive_threads_fifo"] = sorted(fifo.values())
+    if fifo:
+        CpuGuard(fifo, priority, done, warn).start()
 
 
 def _renice_other_threads(nice: int, warn: Callable[[str], None]) -> int | None:
