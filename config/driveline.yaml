@@ -99,6 +99,8 @@
     realtime_priority: 20  # [-] assumed (below the kernel's own threads at 50)
     realtime_lock_memory: true  # [-] assumed
     spin_mode: 'waitset'  # [-] assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures both)
+    lockstep_wake: 'upstream'  # [-] assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures both)
+    recorder_take_period_s: 0.01  # [s] assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures it)
     results_file: ''  # [-] assumed
     record_dir: 'recordings'  # [-] assumed
     # bus: The vehicle bus (bridge and ECU simulator).

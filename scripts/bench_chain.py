@@ -8,13 +8,19 @@ Each hop waits on an rcl wait set; QoS is the project's control QoS
 (``flywheel_hybrid.ros.nodes.common.control_qos``: RELIABLE, TRANSIENT_LOCAL, the contract's
 depth).  50 warm-up ticks (discovery) are not timed.
 Graph: ``flywheel_hybrid.ros.launcher.run_graph`` (hybrid, lockstep) on a synthetic cycle of
-the same number of ticks, with the recorder and without it (``nodes=``), and with the public
-``SingleThreadedExecutor`` in every node instead of the wait set (``spin_mode: executor``,
-``ros/spinner.py``); ms per tick is the
-plant's own loop wall time / ticks.  Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=
-LOCALHOST and a domain of the block from FLYWHEEL_TEST_DOMAIN_BASE (default 160).  The runs
-alternate (chain, graph, graph without recorder, graph with executor) ``--repeats`` times; median, min and max
-are printed (the machine is shared), and the ratios of the medians.
+the same number of ticks, as shipped; woken by every input (``lockstep_wake: every_input``,
+``recorder_take_period_s: 0``: each node wakes on the measurement and again on its upstream
+input, the recorder on every message); with the public ``SingleThreadedExecutor`` in every
+node instead of the wait set (``spin_mode: executor``, ``ros/spinner.py``); and as shipped
+without the recorder (``nodes=``).  ms per tick is the plant's own loop wall time / ticks, and
+every graph variant's results document must equal the others to the bit (else exit 1).
+Each node of the graph also counts, from its first input once it is ready, its wake-ups (batches
+of input) and its process's CPU time (every thread; ``ros/spinner.py`` ``input_batches``,
+``input_cpu_s``): printed per tick, the median over the runs of each variant.
+Every process runs with ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and a domain of the block from
+FLYWHEEL_TEST_DOMAIN_BASE (default 160).  The runs alternate (chain, then each graph variant)
+``--repeats`` times; median, min and max are printed (the machine is shared), and the ratios of
+the medians.
 
 Beside the ratios, the cost per delivery: a tick of the chain delivers ``HOPS`` messages; a tick of
 the graph delivers each control topic's message (and ``/clock``) to every subscriber the contract
@@ -130,7 +136,9 @@ def synthetic_cycle(path: str, duration_s: float) -> None:
             f.write(f"{i},{8.0 * min(i, n - i) / (n / 2):.6f}\n")
 
 
-FUEL_G: dict[str, float] = {}      # graph variant -> fuel of its runs (the variants must agree to the bit)
+RESULTS: dict[str, str] = {}      # graph variant -> its results document (the variants must agree to the bit)
+# graph variant -> node -> [(wake-ups a tick, CPU ms a tick of the whole process)] per run
+NODE_FIGURES: dict[str, dict[str, list[tuple[float, float]]]] = {}
 
 
 def graph_nodes(recorder: bool) -> tuple[str, ...]:
@@ -140,13 +148,23 @@ def graph_nodes(recorder: bool) -> tuple[str, ...]:
     return NODES if recorder else tuple(n for n in NODES if n != "recorder")
 
 
-def graph(cycle_csv: str, domain_id: int, record_dir: str, recorder: bool, spin_mode: str = "waitset") -> float:
+#: the graph's variants beside the shipped one (parameter overrides), each also run with the recorder
+VARIANTS = {
+    "graph": {},
+    # every node woken by every arrival, the recorder at once too (this round's wake-ups per tick before)
+    "graph_every_input": {"lockstep_wake": "every_input", "recorder_take_period_s": 0.0},
+    # the public executor instead of the wait set
+    "graph_executor": {"spin_mode": "executor"},
+}
+
+
+def graph(cycle_csv: str, domain_id: int, record_dir: str, recorder: bool, overrides: dict, variant: str) -> float:
     """ms per tick of one lockstep graph run (the plant's loop wall time / ticks)."""
     from flywheel_hybrid.params import default_config_files
     from flywheel_hybrid.ros.launcher import run_graph
 
     nodes = graph_nodes(recorder)
-    g = run_graph("hybrid", cycle_csv, False, default_config_files(), {"spin_mode": spin_mode}, record_dir,
+    g = run_graph("hybrid", cycle_csv, False, default_config_files(), overrides, record_dir,
                   domain_id, 900.0, log=lambda *a: None, nodes=nodes)
     if g["outcome"] != "done":
         raise RuntimeError(f"graph run {g['outcome']}: {g['reason']}")
@@ -154,7 +172,12 @@ def graph(cycle_csv: str, domain_id: int, record_dir: str, recorder: bool, spin_
         rec = g.get("recording") or {}
         if rec.get("missing_total", 1):           # a benchmark of a recorder that loses messages is no figure
             raise RuntimeError(f"graph run: the recording is incomplete: {rec.get('missing')}")
-    FUEL_G[f"{spin_mode}, recorder {recorder}"] = g["plant"]["results"]["fuel_g"]
+    RESULTS[f"{json.dumps(overrides)}, recorder {recorder}"] = json.dumps(g["plant"]["results"], sort_keys=True)
+    ticks = g["plant"]["ticks"]
+    for node, h in g["health"].items():      # the nodes' own counts, from the first batch once ready
+        if h.get("input_batches") is not None and h.get("input_cpu_s") is not None:
+            NODE_FIGURES.setdefault(variant, {}).setdefault(node, []).append(
+                (h["input_batches"] / ticks, 1000.0 * h["input_cpu_s"] / ticks))
     return 1000.0 * g["plant"]["wall_s"] / g["plant"]["ticks"]
 
 
@@ -185,38 +208,49 @@ def main(argv=None) -> int:
 
     base = int(os.environ.get("FLYWHEEL_TEST_DOMAIN_BASE", "160"))
     dt = load_params().control_period_s
-    res: dict[str, list[float]] = {"chain": [], "graph": [], "graph_no_recorder": [], "graph_executor": []}
+    runs = [("chain", None, True)] + [(k, o, True) for k, o in VARIANTS.items()] + [("graph_no_recorder", {}, False)]
+    res: dict[str, list[float]] = {name: [] for name, _, _ in runs}
     with tempfile.TemporaryDirectory(prefix="bench_chain_") as tmp:
         cyc = os.path.join(tmp, "bench_chain_cycle.csv")
         synthetic_cycle(cyc, args.ticks * dt)
         for r in range(args.repeats):
-            dom = [base + (4 * r + i) % 12 for i in range(4)]
-            res["chain"].append(chain(args.ticks, dom[0], args.size))
-            res["graph"].append(graph(cyc, dom[1], os.path.join(tmp, f"rec{r}"), True))
-            res["graph_no_recorder"].append(graph(cyc, dom[2], os.path.join(tmp, f"norec{r}"), False))
-            res["graph_executor"].append(graph(cyc, dom[3], os.path.join(tmp, f"exec{r}"), True, "executor"))
+            for i, (name, overrides, recorder) in enumerate(runs):
+                dom = base + (len(runs) * r + i) % 15
+                res[name].append(chain(args.ticks, dom, args.size) if overrides is None else
+                                 graph(cyc, dom, os.path.join(tmp, f"{name}{r}"), recorder, overrides, name))
             print(f"repeat {r + 1}: " + ", ".join(f"{k} {v[-1]:.3f} ms" for k, v in res.items()), flush=True)
     med = {k: statistics.median(v) for k, v in res.items()}
     print(f"lockstep ms per tick, {args.ticks} ticks, {os.cpu_count()} cores:")
     for k, v in res.items():
         print(f"  {k:18s} {_stats(v)}")
-    print(f"  ratio graph / chain = {med['graph'] / med['chain']:.2f} "
-          f"(per repeat {', '.join(f'{g / c:.2f}' for g, c in zip(res['graph'], res['chain']))}); "
-          f"without recorder {med['graph_no_recorder'] / med['chain']:.2f}")
-    print(f"  ratio executor / wait set (spin_mode) = {med['graph_executor'] / med['graph']:.2f} "
-          f"(per repeat {', '.join(f'{e / g:.2f}' for e, g in zip(res['graph_executor'], res['graph']))})")
+
+    def ratio(a: str, b: str) -> str:
+        return (f"{med[a] / med[b]:.2f} (per repeat {', '.join(f'{x / y:.2f}' for x, y in zip(res[a], res[b]))})")
+    print(f"  ratio graph / chain = {ratio('graph', 'chain')}; without recorder {ratio('graph_no_recorder', 'chain')}")
+    print(f"  ratio graph woken by every input / chain = {ratio('graph_every_input', 'chain')}")
+    print(f"  ratio executor / wait set (spin_mode) = {ratio('graph_executor', 'graph')}")
     deliveries = {"chain": HOPS, "graph": deliveries_per_tick(graph_nodes(True)),
                   "graph_no_recorder": deliveries_per_tick(graph_nodes(False))}
     per_delivery = {k: med[k] / n for k, n in deliveries.items()}
     print("  ms per delivery (median ms per tick / deliveries per tick): "
           + ", ".join(f"{k} {per_delivery[k]:.3f} ({n} a tick)" for k, n in deliveries.items()))
-    print(f"  fuel [g] per variant (equal to the bit when the spin mode changes nothing): {FUEL_G}")
+    print("  per node, median over the runs: wake-ups a tick / CPU ms a tick (the process, every thread, "
+          "from its first input once ready):")
+    cpu_total = {}
+    for variant, nodes in NODE_FIGURES.items():
+        cells = {n: (statistics.median(w for w, _ in v), statistics.median(c for _, c in v)) for n, v in nodes.items()}
+        cpu_total[variant] = sum(c for _, c in cells.values())
+        print(f"    {variant:18s} " + ", ".join(f"{n} {w:.2f}/{c:.3f}" for n, (w, c) in sorted(cells.items()))
+              + f"; CPU total {cpu_total[variant]:.3f} ms a tick")
+    equal = len(set(RESULTS.values())) == 1
+    print(f"  results documents of the {len(RESULTS)} graph variants equal to the bit: {equal}")
     if args.json:
         os.makedirs(os.path.dirname(os.path.abspath(args.json)), exist_ok=True)
         with open(args.json, "w", encoding="utf-8") as f:
-            json.dump({"ticks": args.ticks, "ms_per_tick": res, "median": med, "fuel_g": FUEL_G,
+            json.dump({"ticks": args.ticks, "ms_per_tick": res, "median": med, "results_equal": equal,
+                       "node_wakeups_and_cpu_ms_per_tick": NODE_FIGURES, "cpu_ms_per_tick_total": cpu_total,
                        "deliveries_per_tick": deliveries, "ms_per_delivery": per_delivery}, f, indent=2)
-    return 0
+    return 0 if equal else 1
 
 
 if __name__ == "__main__":

@@ -40,7 +40,8 @@ OVERRIDES = {"flywheel_initial_speed_rad_s": 420.0}       # the engine starts wi
 # every graph test has its own ROS domain: DOMAIN + k; FLYWHEEL_TEST_DOMAIN_BASE moves the whole block.
 # Taken (keep them apart: a leftover of one test must never reach another): test_graph 1-25 and 37,
 # test_ros_install 15, test_recorder_process 26-27, test_live_view 28, test_node_params 29,
-# test_bus_bridge / test_bus_ecu 31-33 (the ECU tests use hub ports only), test_launcher_death 35, test_realtime 38-39.
+# test_bus_bridge / test_bus_ecu 31-33 (the ECU tests use hub ports only), test_launcher_death 35, test_realtime 38-39,
+# test_graph 40-41.
 # (suites running side by side on one machine must not share domains)
 DOMAIN = int(os.environ.get("FLYWHEEL_TEST_DOMAIN_BASE", "60"))
 NAN, INF = math.nan, math.inf

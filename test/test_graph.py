@@ -55,6 +55,33 @@ def test_lockstep_graph_with_the_public_executor_equals_batch(short_cycle, tmp_p
         assert "'spin_mode': 'executor'" in (logs / f"{node}.log").read_text(), node
 
 
+def test_lockstep_control_nodes_take_each_tick_in_one_wake_up(short_cycle, tmp_path):
+    """``lockstep_wake: upstream`` (shipped): a control node with an upstream input wakes on it and
+    takes the tick's measurement in the same batch, and the recorder takes what has arrived every
+    ``recorder_take_period_s``; ``every_input``/0 wakes them on every arrival.  Both runs are the
+    batch run to the bit, with a complete recording; the wake-ups are counted by the nodes
+    themselves (``input_batches``), their speed is compared by scripts/bench_chain.py."""
+    ref = batch("hybrid", short_cycle)
+    batches = {}
+    for i, (wake, period) in enumerate((("upstream", 0.01), ("every_input", 0.0))):
+        g = run_graph("hybrid", short_cycle, False, default_config_files(),
+                      dict(OVERRIDES, lockstep_wake=wake, recorder_take_period_s=period),
+                      str(tmp_path / wake), DOMAIN + 40 + i, 240.0)
+        assert g["outcome"] == "done" and g["exit_code"] == 0, g["reason"]
+        res = g["plant"]["results"]
+        assert res["fuel_g"] == ref["fuel_g"] and res["energy_kj"] == ref["energy_kj"]
+        assert g["plant"]["applied_commands"] == {"fresh": SHORT_TICKS, "late": 0, "safe": 0}
+        assert g["recording"]["missing_total"] == 0, g["recording"]
+        batches[wake] = {n: h["input_batches"] for n, h in g["health"].items() if n in CONTROL + ("recorder",)}
+        assert all(h["input_cpu_s"] > 0.0 for h in g["health"].values()), g["health"]   # CPU while input flowed
+    for node in ("pedal_translation", "steering_management", "component_controllers"):
+        # one wake-up a tick, and a few for /diagnostics (every node's health once a second)
+        assert SHORT_TICKS <= batches["upstream"][node] <= 1.1 * SHORT_TICKS, batches
+        assert batches["every_input"][node] > batches["upstream"][node], batches
+    # the recorder: 14 messages a tick, at most one batch per take period (the run is longer than 1 s)
+    assert batches["upstream"]["recorder"] < batches["every_input"]["recorder"] / 3, batches
+
+
 @pytest.mark.parametrize("driveline,plant,k", [("hybrid", "sim", 1), ("direct", "sim", 2), ("hybrid", "bus", 17)])
 def test_lockstep_graph_equals_batch_and_records(short_cycle, tmp_path, driveline, plant, k):
     """Both plant choices: the simulator node, or the bridge + bus-side vehicle over a CAN hub."""

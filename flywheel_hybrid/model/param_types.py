@@ -30,10 +30,10 @@ PARAMETER_NAMES: Final = (
     "flywheel_loss_at_min_w", "flywheel_max_speed_rad_s", "flywheel_min_speed_rad_s",
     "flywheel_overspeed_margin", "flywheel_window_action", "fuel_density_kg_l", "fuel_lower_heating_value_j_kg",
     "fuel_map_scale", "graph_nodes", "graph_start_timeout_s", "heartbeat_timeout_s", "hybrid_strategy",
-    "launch_engine_speed_rad_s", "lockstep", "lockstep_timeout_s", "pedal_max_brake_force_n",
+    "launch_engine_speed_rad_s", "lockstep", "lockstep_timeout_s", "lockstep_wake", "pedal_max_brake_force_n",
     "pedal_max_drive_force_n", "pedal_max_drive_power_w", "plant_overspeed_margin", "realtime_lock_memory",
-    "realtime_priority", "record_dir", "results_file", "rolling_resistance_coeff", "spin_mode",
-    "standstill_speed_m_s", "trace_miss_tolerance_m_s", "vehicle_mass_kg", "wheel_inertia_kg_m2",
+    "realtime_priority", "record_dir", "recorder_take_period_s", "results_file", "rolling_resistance_coeff",
+    "spin_mode", "standstill_speed_m_s", "trace_miss_tolerance_m_s", "vehicle_mass_kg", "wheel_inertia_kg_m2",
     "wheel_radius_m", "window_boost_exit_ratio_fraction", "window_direct_exit_fraction",
     "window_guard_band_rad_s", "window_lead_time_s",
 )
@@ -123,6 +123,7 @@ class ParamSet(Protocol):
     launch_engine_speed_rad_s: float
     lockstep: bool
     lockstep_timeout_s: float
+    lockstep_wake: str
     pedal_max_brake_force_n: float
     pedal_max_drive_force_n: float
     pedal_max_drive_power_w: float
@@ -130,6 +131,7 @@ class ParamSet(Protocol):
     realtime_lock_memory: bool
     realtime_priority: int
     record_dir: str
+    recorder_take_period_s: float
     results_file: str
     rolling_resistance_coeff: float
     spin_mode: str
@@ -232,6 +234,7 @@ class ModelParams:
     launch_engine_speed_rad_s: float
     lockstep: bool
     lockstep_timeout_s: float
+    lockstep_wake: str
     pedal_max_brake_force_n: float
     pedal_max_drive_force_n: float
     pedal_max_drive_power_w: float
@@ -239,6 +242,7 @@ class ModelParams:
     realtime_lock_memory: bool
     realtime_priority: int
     record_dir: str
+    recorder_take_period_s: float
     results_file: str
     rolling_resistance_coeff: float
     spin_mode: str

@@ -56,6 +56,19 @@ class GraphConfig:
                            "uses, through rclpy's implementation module) or 'executor' (the public "
                            'SingleThreadedExecutor, one callback per spin_once).',
                            choices=('waitset', 'executor'))
+    lockstep_wake: str = param('upstream', '-', None, None,
+                               'assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures both)',
+                               "Lockstep: what wakes a control node with an upstream input. 'upstream' (its "
+                               "upstream output of the tick; the tick's measurement, published before it, is "
+                               "taken in the same batch, and the node also waits on it only while it holds an "
+                               "upstream input whose measurement has not arrived) or 'every_input' (each "
+                               "arrival, the measurement included). Real time: every input.",
+                               choices=('upstream', 'every_input'))
+    recorder_take_period_s: float = param(0.01, 's', 0.0, 0.5,
+                                          'assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures it)',
+                                          'Recorder: it takes what has arrived at most this often (every message '
+                                          'keeps its middleware receive time as its log time); 0 = at each '
+                                          'arrival.')
     results_file: str = param('', '-', None, None,
                               'assumed',
                               "Plant: file the final results document is written to at the end of the run ('' = "

@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import cached_property
 
 from flywheel_hybrid.model.signals import (ActuatorCommand, Measurement, Pedals, Setpoints, Signal,
                                            WheelDemand)
@@ -57,7 +58,7 @@ class Topic:
         """Element labels of the array, tick first."""
         return ["tick"] + self.signal.labels() if self.signal else []
 
-    @property
+    @cached_property
     def size(self) -> int:
         """Array length."""
         return len(self.labels)

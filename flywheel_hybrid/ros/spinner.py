@@ -12,9 +12,19 @@ Order: in each batch the ``measurement`` subscription is taken first, so a node 
 a tick before it sees the other inputs of that tick.  Each callback gets the message info
 when it asks for it (two parameters), as with an rclpy executor.
 
+Wake-ups: the node says which subscriptions wake it (``node.wait_on(subscriptions)``, None:
+all of them); a batch takes from those that are ready and from every one it does not wait on,
+so a message on one of those waits for the next batch, in order, and is not lost.  A node with
+``take_period_s`` > 0 (the recorder) begins a batch at most that often.  Each wake-up costs a
+context switch in the node's process, and in lockstep the nodes' wake-ups are on the chain of
+the tick: ``lockstep_wake: upstream`` (``tick_node.TickNode.wait_on``) takes a control node's
+tick in one batch instead of two (``scripts/bench_chain.py`` measures both).
+
 Spin health: the longest wait between two batches of input and the longest callback, with
 their times since the first input; a stall of either beyond ``STALL_WARN_S`` is logged when
-it happens (at most one line a second) and both go into the node's health.
+it happens (at most one line a second) and both go into the node's health, with the number
+of batches (``input_batches``) and the CPU time of the whole process, every thread, over them
+(``input_cpu_s``), both from the first batch once the node is ready (start-up left out).
 """
 from __future__ import annotations
 
@@ -32,7 +42,8 @@ except ImportError:  # pragma: no cover - depends on the rclpy build
 
 #: the figures :meth:`Spinner.health` reports on the wait-set path (the launcher keeps them in the
 #: run's JSON, so a node that stalled in a real-time run shows there)
-SPIN_HEALTH_KEYS = ("max_input_gap_ms", "max_input_gap_at_s", "max_callback_ms", "max_callback_at_s")
+SPIN_HEALTH_KEYS = ("max_input_gap_ms", "max_input_gap_at_s", "max_callback_ms", "max_callback_at_s", "input_batches",
+                    "input_cpu_s")
 STALL_WARN_S = 0.05        # a wait for input or a callback longer than this is logged as a stall
 MEASUREMENT_FIRST = "measurement"
 
@@ -47,6 +58,12 @@ class Spinner:
         self.subs = subs
         self.with_info = [s._callback_type is Subscription.CallbackType.WithMessageInfo for s in subs]
         self.executor = None
+        # the shortest time between two batches [s]: 0 = each batch as soon as input is in
+        self.pace_s = float(getattr(node, "take_period_s", 0.0))
+        self.batches = 0            # wake-ups that took input, from the first once ready (per tick: / ticks)
+        # counted from the first batch once the node is ready (its edges matched: start-up left out)
+        self._cpu_first: float | None = None       # process CPU time then [s]
+        self._cpu_last = 0.0                        # ... and at the latest batch [s]
         self.max_gap_s = self.max_cb_s = 0.0
         self.max_gap_at_s = self.max_cb_at_s = None
         self._t_first = self._t_last_input = None
@@ -69,13 +86,25 @@ class Spinner:
             self.executor.spin_once(timeout_sec=timeout_s)
             return
         ws = self.ws
+        if self.pace_s > 0.0 and self._t_last_input is not None:
+            rest = self._t_last_input + self.pace_s - time.monotonic()
+            if rest > 0.0:              # a paced node takes at most once per pace_s (the recorder)
+                time.sleep(min(rest, max(0.0, timeout_s)))
+                timeout_s = max(0.0, timeout_s - rest)
+        wait_on = self.node.wait_on(self.subs)
         ws.clear_entities()
-        for s in self.subs:
+        for s in self.subs if wait_on is None else wait_on:
             ws.add_subscription(s.handle)
         ws.wait(int(max(0.0, timeout_s) * 1e9))
         ready = ws.get_ready_entities("subscription")
         if not ready:
             return
+        if wait_on is not None:         # woken by one it waits on: take from those it does not wait on too
+            ready = set(ready).union(s.handle.pointer for s in self.subs if s not in wait_on)
+        if self._cpu_first is None and getattr(self.node, "ready", True):
+            self._cpu_first = time.process_time()
+        if self._cpu_first is not None:
+            self.batches += 1
         now = time.monotonic()
         if self._t_last_input is None:
             self._t_first = now
@@ -98,8 +127,10 @@ class Spinner:
                     d = time.monotonic() - t0
                     if d > self.max_cb_s:
                         self.max_cb_s, self.max_cb_at_s = d, t0 - self._t_first
-                    self._stall(f"callback on {s.topic_name}", d, t0)
+                    if d > STALL_WARN_S:        # (the topic's name is a call into rclpy: only for a stall)
+                        self._stall(f"callback on {s.topic_name}", d, t0)
         self._t_last_input = time.monotonic()
+        self._cpu_last = time.process_time()
 
     def _stall(self, what: str, seconds: float, now: float) -> None:
         """Log a wait or callback longer than STALL_WARN_S (at most one line a second)."""
@@ -113,5 +144,6 @@ class Spinner:
         if self.executor is not None:
             return {"spin_mode": "executor"}
         figures = (round(1000 * self.max_gap_s, 2), self.max_gap_at_s, round(1000 * self.max_cb_s, 2),
-                   self.max_cb_at_s)
+                   self.max_cb_at_s, self.batches,
+                   None if self._cpu_first is None else round(max(0.0, self._cpu_last - self._cpu_first), 3))
         return {"spin_mode": "waitset", **dict(zip(SPIN_HEALTH_KEYS, figures))}

@@ -177,6 +177,14 @@ class GraphNode(Node):
         self._held.append(hold)
         return hold.sub
 
+    #: the spin loop begins a batch of input at most this often [s] (0: as soon as input is in)
+    take_period_s = 0.0
+
+    def wait_on(self, subscriptions: list) -> list | None:
+        """The subscriptions whose arrivals wake the spin loop (None: every one); when it wakes it
+        takes from those and from every subscription it does not wait on (``ros.spinner``)."""
+        return None
+
     def flush_held(self, final: bool = False) -> None:
         """Hand on the messages held for their writer's name (all of them when ``final``)."""
         for hold in self._held:

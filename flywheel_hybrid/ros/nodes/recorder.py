@@ -69,6 +69,10 @@ class RecorderNode(GraphNode):
         self.csv = csv.writer(self.csv_file)
         self.csv.writerow(CSV_FIELDS)
         self.closed = False
+        # it takes what has arrived at most this often: a wake-up per message would be a context
+        # switch per message on the machine the lockstep chain runs on (the log time is the
+        # middleware's receive time either way)
+        self.take_period_s = self.p.recorder_take_period_s
         for t in contract.CONTROL_TOPICS:
             name = self.resolve_topic_name(t.name)
             self._add_topic(name, t.msg_type, control_qos())

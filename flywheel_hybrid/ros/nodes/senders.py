@@ -23,13 +23,14 @@ class Senders:
 
     def __init__(self, node: Node):
         self.node = node
-        self.by_topic: dict[str, tuple[dict[bytes, str], float, int]] = {}
+        # per subscription (the object, not its topic name: reading that is a call into rclpy)
+        self.by_sub: dict[object, tuple[dict[bytes, str], float, int]] = {}
 
     def name_of(self, sub, info: dict, fresh: bool = False) -> str | None:
         """Node name of the writer of the message with ``info`` on ``sub``, or None if unknown
         (``fresh``: re-read the graph for an unknown writer now, whenever it was last read)."""
         gid = _gid(info)
-        entry = self.by_topic.get(sub.topic_name)
+        entry = self.by_sub.get(sub)
         if entry is not None and gid in entry[0]:
             return entry[0][gid]
         now = time.monotonic()
@@ -39,7 +40,7 @@ class Senders:
         ns = self.node.get_namespace()
         names = {bytes(i.endpoint_gid): i.node_name for i in self.node.get_publishers_info_by_topic(sub.topic_name)
                  if i.node_namespace == ns}
-        self.by_topic[sub.topic_name] = (names, now, count)
+        self.by_sub[sub] = (names, now, count)
         return names.get(gid)
 
 

@@ -40,9 +40,24 @@ class TickNode(GraphNode):
         self.out = self.contract_pub(output)
         self.tick = -1
         self.joined_at_tick = None
-        self.contract_sub(contract.MEASUREMENT, lambda k, s: self.on_input(0, k, s))
+        self.measurement_sub = self.contract_sub(contract.MEASUREMENT, lambda k, s: self.on_input(0, k, s))
+        self.wake_on_upstream = upstream is not None and self.p.lockstep and self.p.lockstep_wake == "upstream"
         if upstream is not None:
             self.contract_sub(upstream, lambda k, s: self.on_input(1, k, s), upstream_check)
+
+    def wait_on(self, subscriptions: list) -> list | None:
+        """Lockstep (``lockstep_wake: upstream``): once the graph is ready, the node wakes on its
+        upstream input (and its other subscriptions), not on the measurement: the plant published
+        tick k's measurement before any node answered tick k, so it is in when the upstream output
+        of tick k is, and the spin loop takes both in one batch, measurement first - one wake-up
+        per tick instead of two.  While the node holds an upstream input whose measurement has
+        not arrived it waits on the measurement too."""
+        if not (self.wake_on_upstream and self.ready):
+            return None
+        measured, upstream = self.join.slots
+        if any(t not in measured for t in upstream):
+            return None
+        return [s for s in subscriptions if s is not self.measurement_sub]
 
     def on_input(self, i: int, tick: int, sig) -> str | None:
         """Offer one input; returns a refusal reason, or None."""
