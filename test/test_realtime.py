@@ -160,3 +160,37 @@ def test_off_the_control_path_only_the_receive_threads_run_fifo(fifo):
         k.split("#")[0] for k in threads if realtime.is_receive_thread(k.split("#")[0])), r
     assert all(v[:2] == [os.SCHED_FIFO, 20] for v in receive), threads
     assert by_name(threads, realtime.GUARD_THREAD_NAME) == [[os.SCHED_FIFO, 21, 0]], threads
+
+
+LOCKED_THREAD = """
+import json, threading, time
+from flywheel_hybrid.bus.realtime import apply_realtime
+def resident_kib():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS:"))
+warnings = []
+done = apply_realtime(0, True, warnings.append)
+before = resident_kib()
+t = threading.Thread(target=time.sleep, args=(0.2,))
+t.start()
+after = resident_kib()
+t.join()
+print(json.dumps({"done": done, "warnings": warnings, "before_kib": before, "after_kib": after,
+                  "stack_kib": threading.stack_size() // 1024 or 8192}))
+"""
+
+
+def test_locked_memory_is_locked_as_it_is_touched_not_when_mapped():
+    """``realtime_lock_memory``: mlockall with MCL_ONFAULT, so a thread started in a real-time
+    process does not have its whole stack populated and locked at once (with MCL_FUTURE alone
+    it does, under the memory-map lock every other thread of the process that faults waits for)."""
+    r = run_child(LOCKED_THREAD, DOMAIN + 39)
+    done = r["done"]
+    if not done["mlockall"]:          # the OS refused: said so, and nothing claims otherwise
+        assert any("mlockall refused" in w for w in r["warnings"]), r
+        assert not done["mlockall_onfault"], r
+        return
+    assert done["mlockall_onfault"] and done["gc_frozen"], r
+    # the new thread's stack is not populated when it starts (with MCL_FUTURE alone the process's
+    # resident memory grows by the whole 8 MiB stack here)
+    assert r["after_kib"] - r["before_kib"] < r["stack_kib"] // 2, r

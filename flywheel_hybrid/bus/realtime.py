@@ -26,6 +26,7 @@ where the OS refuses it.
 from __future__ import annotations
 
 import ctypes
+import errno
 import gc
 import os
 import threading
@@ -68,7 +69,7 @@ def apply_realtime(priority: int, lock_memory: bool, warn: Callable[[str], None]
     dict
         ``sched_fifo``, ``middleware_nice``, ``receive_threads_fifo`` (names), ``guard_demoted``
         (names of threads the guard has demoted so far: the guard updates it), ``mlockall``,
-        ``gc_frozen``: what was applied.
+        ``mlockall_onfault`` (pages locked as they are touched), ``gc_frozen``: what was applied.
     """
     done = _nothing_applied()
     if priority > 0:
@@ -83,9 +84,7 @@ def apply_realtime(priority: int, lock_memory: bool, warn: Callable[[str], None]
             _guarded_receive_threads(priority, done, warn)
     if lock_memory:
         try:
-            libc = ctypes.CDLL(None, use_errno=True)
-            if libc.mlockall(3) != 0:                           # MCL_CURRENT | MCL_FUTURE
-                raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
+            done["mlockall_onfault"] = _lock_memory()
             done["mlockall"] = True
         except (OSError, AttributeError) as e:
             warn(f"mlockall refused ({e}): memory may be paged")
@@ -94,6 +93,26 @@ def apply_realtime(priority: int, lock_memory: bool, warn: Callable[[str], None]
         gc.disable()
         done["gc_frozen"] = True
     return done
+
+
+MCL_CURRENT, MCL_FUTURE, MCL_ONFAULT = 1, 2, 4       # <sys/mman.h>
+
+
+def _lock_memory() -> bool:
+    """``mlockall``: every page of the process stays in memory.  With ``MCL_ONFAULT`` (Linux 4.4)
+    a page is locked when it is first touched, not when it is mapped.  With ``MCL_FUTURE`` alone
+    every mapping made later (a thread's 8 MiB stack, a peer's shared-memory segment once
+    discovery finds it) is populated in full by the thread that maps it, before it goes on, with
+    the process's memory-map lock held (a thread that maps or unmaps memory meanwhile, as
+    Python's allocator does for each new arena, waits for it).  Falls back to ``MCL_CURRENT |
+    MCL_FUTURE`` where the kernel has no ``MCL_ONFAULT``; True when ``MCL_ONFAULT`` is in effect.
+    Raises OSError when refused."""
+    libc = ctypes.CDLL(None, use_errno=True)
+    if libc.mlockall(MCL_CURRENT | MCL_FUTURE | MCL_ONFAULT) == 0:
+        return True
+    if ctypes.get_errno() == errno.EINVAL and libc.mlockall(MCL_CURRENT | MCL_FUTURE) == 0:
+        return False
+    raise OSError(ctypes.get_errno(), os.strerror(ctypes.get_errno()))
 
 
 def apply_receive_realtime(priority: int, warn: Callable[[str], None]) -> dict:
@@ -119,7 +138,7 @@ def apply_receive_realtime(priority: int, warn: Callable[[str], None]) -> dict:
 def _nothing_applied() -> dict:
     """The document of :func:`apply_realtime` before any step is applied."""
     return {"sched_fifo": False, "middleware_nice": None, "receive_threads_fifo": [], "guard_demoted": [],
-            "mlockall": False, "gc_frozen": False}
+            "mlockall": False, "mlockall_onfault": False, "gc_frozen": False}
 
 
 def _guarded_receive_threads(priority: int, done: dict, warn: Callable[[str], None]) -> None:
