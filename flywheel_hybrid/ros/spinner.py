@@ -59,7 +59,7 @@ class Spinner:
         self.with_info = [s._callback_type is Subscription.CallbackType.WithMessageInfo for s in subs]
         self.executor = None
         # the shortest time between two batches [s]: 0 = each batch as soon as input is in
-        self.pace_s = float(getattr(node, "take_period_s", 0.0))
+        self.pace_s = node.take_period_s
         self.batches = 0            # wake-ups that took input, from the first once ready (per tick: / ticks)
         # counted from the first batch once the node is ready (its edges matched: start-up left out)
         self._cpu_first: float | None = None       # process CPU time then [s]
@@ -101,7 +101,7 @@ class Spinner:
             return
         if wait_on is not None:         # woken by one it waits on: take from those it does not wait on too
             ready = set(ready).union(s.handle.pointer for s in self.subs if s not in wait_on)
-        if self._cpu_first is None and getattr(self.node, "ready", True):
+        if self._cpu_first is None and self.node.ready:
             self._cpu_first = time.process_time()
         if self._cpu_first is not None:
             self.batches += 1
