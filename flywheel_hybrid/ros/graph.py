@@ -44,6 +44,32 @@ BUS_PORT_BASE = 46000            # the loopback bus hub of a bus run listens on 
 STACKS_WAIT_S = 1.0              # stop(): time a hung process gets to write its stacks before SIGKILL
 
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)   # a node's own stop handlers (``run_node``, the ECU) take both
+
+
+def stop_handlers_installed(pid: int) -> bool | None:
+    """Has process ``pid`` installed handlers of its own for SIGINT and SIGTERM (``SigCgt`` in
+    ``/proc/<pid>/status``)?  None when ``/proc`` cannot tell (the process is gone, or no procfs).
+
+    Before that a stop request can be lost: a process started in a shell's background inherits
+    SIGINT ignored, and Python keeps it so until the node sets its handler; in a foreground start
+    SIGINT would raise KeyboardInterrupt into the node's imports instead.  The interpreter
+    installs a SIGINT handler of its own (KeyboardInterrupt) but never one for SIGTERM, so both
+    bits set means the node's ``_stop`` is in place."""
+    try:
+        with open(f"/proc/{pid}/status", encoding="ascii", errors="replace") as f:
+            for line in f:
+                if line.startswith("SigCgt:"):
+                    caught = int(line.split()[1], 16)
+                    return all(caught >> (s - 1) & 1 for s in STOP_SIGNALS)
+    except (OSError, ValueError, IndexError):
+        return None
+    return None
+
+
+HANDLER_POLL_S = 0.02            # stop(): how often a process still starting is looked at
+
+
 def log_tail(path: str, lines: int = 60) -> str:
     """The last ``lines`` lines of a log file ('' when it cannot be read)."""
     try:
@@ -172,6 +198,7 @@ class Graph:
         self.shm_before = shm_segments()    # files from before this run (another's, or stale): never its own
         self.killed: dict[str, str] = {}    # name -> log tail, for processes stop() had to kill
         self.failed_at_stop: dict[str, str] = {}   # name -> log tail, for those that ended non-zero on SIGINT
+        self.stop_deferred: dict[str, float] = {}  # name -> s stop() waited for its stop handlers (still starting)
         os.makedirs(log_dir, exist_ok=True)
         for name in nodes:
             self.start(name)
@@ -232,18 +259,40 @@ class Graph:
         """Processes that have exited, with their exit codes."""
         return {n: p.returncode for n, p in self.procs.items() if p.poll() is not None}
 
+    def _ask_to_stop(self, group: list[str], deadline: float) -> None:
+        """SIGINT each live process of ``group`` once its stop handlers are in place
+        (:func:`stop_handlers_installed`), so a node still starting gets the request when it
+        can take it, exactly once; one that has not set them by ``deadline`` is left to the kill."""
+        waiting = [n for n in group if self.procs[n].poll() is None]
+        t0, first_look = time.monotonic(), True
+        while waiting:
+            for n in list(waiting):
+                p = self.procs[n]
+                if p.poll() is not None:
+                    waiting.remove(n)
+                elif stop_handlers_installed(p.pid) is not False:    # (None: /proc cannot tell, ask now)
+                    p.send_signal(signal.SIGINT)
+                    waiting.remove(n)
+                    if not first_look:
+                        self.stop_deferred[n] = round(time.monotonic() - t0, 3)
+            first_look = False
+            if waiting:
+                if time.monotonic() >= deadline:
+                    self.stop_deferred.update({n: round(time.monotonic() - t0, 3) for n in waiting})
+                    return
+                time.sleep(HANDLER_POLL_S)
+
     def stop(self, grace_s: float = 10.0) -> dict[str, int]:
-        """SIGINT every process (the recorder last, so it can take all that was sent),
-        SIGKILL what is left after ``grace_s``; exit codes."""
+        """SIGINT every process (the recorder last, so it can take all that was sent; a process
+        still starting as soon as its stop handlers are set), SIGKILL what is left after
+        ``grace_s``; exit codes."""
         self.note_shm()
         last = [n for n in ("recorder", ECU) if n in self.procs]   # the recorder takes all; the ECU serves the bus
         order = [n for n in self.procs if n not in last] + last
         stopping = {n for n, p in self.procs.items() if p.poll() is None}   # (not those that died before)
         for group in [order[:len(order) - len(last)]] + [[n] for n in last]:
             deadline = time.monotonic() + grace_s   # per group: a slow node does not cut the recorder short
-            for n in group:
-                if self.procs[n].poll() is None:
-                    self.procs[n].send_signal(signal.SIGINT)
+            self._ask_to_stop(group, deadline)
             for n in group:
                 p = self.procs[n]
                 try:

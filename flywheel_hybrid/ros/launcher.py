@@ -248,7 +248,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
            "shm_segments_left": len(own_left), "shm_left": own_left, "shm_segments_at_exit": len(own_at_exit),
            "shm_segments_other": len(shm_segments() - graph.shm_own), "teardown_cut": cut,
            "killed_at_stop": graph.killed,
-           "failed_at_stop": graph.failed_at_stop, "recording": recording,
+           "failed_at_stop": graph.failed_at_stop, "stop_deferred_s": graph.stop_deferred, "recording": recording,
            "health": {n: {"state": h.get("state"), "refused": h.get("refused"),
                           **{k: h.get(k) for k in SPIN_HEALTH_KEYS if k in h}} for n, h in sup.health.items()}}
     if outcome != "done":

@@ -30,19 +30,25 @@ def run_node(factory, args=None, loop=None) -> int:
         ``loop(node, spinner)`` replaces the default event loop (the plant's clocked loop);
         its return value is the process exit code.
     """
+    node = None
+    asked_early = False
+
+    def _stop(signum, frame):
+        nonlocal asked_early
+        if node is None:
+            asked_early = True          # asked while the node is being built: it stops once it is
+        else:
+            node.stop_requested = True
+    signal.signal(signal.SIGINT, _stop)     # first: the launcher asks only once both are set
+    signal.signal(signal.SIGTERM, _stop)    # (graph.stop_handlers_installed)
     use_shipped_profile()                           # the Fast DDS profile (config/fastdds.xml) unless one is named
     rclpy.init(args=args if args is not None else sys.argv, signal_handler_options=SignalHandlerOptions.NO)
     faulthandler.enable(all_threads=True)           # a crash in C code leaves the Python stacks (ros2 run too)
     faulthandler.register(signal.SIGUSR1, all_threads=True)     # stacks to the log on request (Graph.stop)
-    node = None
     code = 0
     try:
         node = factory()
-
-        def _stop(signum, frame):
-            node.stop_requested = True
-        signal.signal(signal.SIGINT, _stop)
-        signal.signal(signal.SIGTERM, _stop)
+        node.stop_requested = node.stop_requested or asked_early
         end_with_launcher()                  # SIGTERM (a clean stop) if the launcher goes
         spinner = Spinner(node)
         node.spinner = spinner
