@@ -104,8 +104,8 @@
     results_file: ''  # [-] assumed
     record_dir: 'recordings'  # [-] assumed
     # bus: The vehicle bus (bridge and ECU simulator).
-    bus_interface: 'remote'  # [-] assumed
-    bus_channel: 'ws://127.0.0.1:47100/'  # [-] assumed
+    bus_interface: 'udp_multicast'  # [-] assumed
+    bus_channel: '[ff01::4648:1]:47100'  # [-] assumed
     bus_bitrate: 500000  # [bit/s] assumed (powertrain CAN)
     bus_lost_after_cycles: 3  # [-] assumed
     bus_max_frame_age_s: 0.05  # [s] assumed (5 bus cycles)

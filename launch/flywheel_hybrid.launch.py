@@ -4,7 +4,7 @@
     ros2 launch flywheel_hybrid flywheel_hybrid.launch.py lockstep:=false          # real time
     ros2 launch flywheel_hybrid flywheel_hybrid.launch.py namespace:=/car2         # a second vehicle
     ros2 launch flywheel_hybrid flywheel_hybrid.launch.py plant:=bus               # the plant behind a CAN bus:
-        # vehicle_bus_bridge + the bus-side vehicle (flywheel-hybrid-ecu) on a loopback hub
+        # vehicle_bus_bridge + the bus-side vehicle (flywheel-hybrid-ecu) on a host-local bus
     ros2 launch flywheel_hybrid flywheel_hybrid.launch.py plant:=none              # no plant: the bridge to a
         # real car is started on its own (bus_interface: socketcan, bus_channel: can0)
 
@@ -25,15 +25,19 @@ from launch.events import Shutdown
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
+from flywheel_hybrid.bus.transport import run_channel
+from flywheel_hybrid.params import load_params
+
 PARAM_FILES = ("driveline.yaml",)          # the maps are data files it names (engine_map_file, ...)
 CONTROLLER_NODES = ("driver", "pedal_translation", "steering_management", "component_controllers", "recorder")
 PLANT_NODE = {"sim": "plant_simulator", "bus": "vehicle_bus_bridge"}
-BUS_CHANNEL = "ws://127.0.0.1:47099/"       # the loopback hub of plant:=bus
+BUS_RUN_ID = 99                             # plant:=bus: the host-local bus of run 99 (port 46099)
 
 
 def generate_launch_description():
     share = get_package_share_directory("flywheel_hybrid")
     files = [os.path.join(share, "config", f) for f in PARAM_FILES]
+    bus_channel = run_channel(load_params(files).bus_interface, BUS_RUN_ID)
     overrides = {
         "driveline": LaunchConfiguration("driveline"),
         "cycle": LaunchConfiguration("cycle"),
@@ -58,7 +62,7 @@ def generate_launch_description():
         when = LaunchConfigurationEquals("plant", choice)
         graph = dict(overrides, graph_nodes=",".join(CONTROLLER_NODES + (plant_name,)))
         if choice == "bus":
-            graph["bus_channel"] = BUS_CHANNEL
+            graph["bus_channel"] = bus_channel
         actions += [Node(package="flywheel_hybrid", executable=name, name=name, namespace=ns,
                          parameters=files + [graph], output="screen", condition=when) for name in CONTROLLER_NODES]
         plant = Node(package="flywheel_hybrid", executable=plant_name, name=plant_name, namespace=ns,
@@ -69,7 +73,7 @@ def generate_launch_description():
             ecu += ["-p", ["driveline:=", LaunchConfiguration("driveline")],
                     "-p", ["cycle:=", LaunchConfiguration("cycle")],
                     "-p", ["lockstep:=", LaunchConfiguration("lockstep")]]
-            actions.append(ExecuteProcess(cmd=ecu + ["-p", f"bus_channel:={BUS_CHANNEL}"], name="vehicle_ecu_sim",
+            actions.append(ExecuteProcess(cmd=ecu + ["-p", f"bus_channel:={bus_channel}"], name="vehicle_ecu_sim",
                                           output="screen", condition=when))
         actions.append(RegisterEventHandler(OnProcessExit(target_action=plant, on_exit=[
             LogInfo(msg=f"{plant_name} finished the cycle (results in results_file): shutting the graph down"),

@@ -1,6 +1,7 @@
 """Real time over the vehicle bus, measured: pedal-to-setpoint latency of the graph with ``--plant bus``.
 
     python scripts/bench_bus.py --cycle ece15 --repeats 3 --domain-id 225 [--plant bus|sim] [--json OUT]
+        [--interface remote,udp_multicast]    # each repeat runs every interface named, side by side
 
 Each repeat is one real-time (100 Hz wall clock) run of the hybrid graph (``run_graph(...,
 realtime=True, plant=...)``, domain ``--domain-id + repeat``).  Beside it this process is a
@@ -10,12 +11,15 @@ on when the listener itself gets to run:
 - ``t_pedals(k)``, ``t_setpoints(k)``, ``t_command(k)``: the DDS source timestamps
   (CLOCK_REALTIME, taken by the publisher when it published) of tick k's ``pedals`` (driver),
   ``setpoints`` (steering_management) and ``actuator_command`` (component_controllers);
-- ``t_bus(k)`` (``--plant bus``): the time the loopback hub put the last command frame of
-  tick k (``FH_Cmd3``, the one that completes the set at the ECU) on the bus; the hub's
+- ``t_bus(k)`` (``--plant bus``): the time the last command frame of tick k (``FH_Cmd3``, the
+  one that completes the set at the ECU) was put on the bus.  On ``remote`` the loopback hub's
   python-can ``virtual`` bus stamps every frame with CLOCK_REALTIME as it takes it, and this
   listener, a client of the same hub, reads that stamp (it asks the hub for the two command
   frames it times only, ``open_port(..., ids=...)``, so the hub sends it 2 of the 8 frames of a
-  tick: the benchmark's own share of the machine it measures stays small).
+  tick: the benchmark's own share of the machine it measures stays small).  On
+  ``udp_multicast`` the listener is a member of the group, and the stamp is the kernel's
+  (``SO_TIMESTAMPNS``, CLOCK_REALTIME) as the datagram was queued to the listener's socket,
+  which on loopback happens within the sender's ``sendto``.
 
 Printed per run and over all runs: ``pedal_to_bus_frame_ms`` = t_bus - t_pedals (**the
 pedal-to-setpoint latency over the bus**: from the driver's pedal message of tick k to the
@@ -38,15 +42,15 @@ import threading
 os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
 os.environ.setdefault("AMENT_PREFIX_PATH", sys.prefix)
 
+import can  # noqa: E402
 from can_remote.websocket import WebsocketClosed  # noqa: E402
 
 from flywheel_hybrid.bus.codec import Codec  # noqa: E402
 from flywheel_hybrid.bus.realtime import apply_receive_realtime  # noqa: E402
-from flywheel_hybrid.bus.transport import open_port  # noqa: E402
+from flywheel_hybrid.bus.transport import open_port, run_channel  # noqa: E402
 from flywheel_hybrid.ros.dds_profile import use_shipped_profile  # noqa: E402
 from flywheel_hybrid.params import default_config_files, load_params  # noqa: E402
 from flywheel_hybrid.ros import contract  # noqa: E402
-from flywheel_hybrid.ros.graph import BUS_PORT_BASE  # noqa: E402
 from flywheel_hybrid.ros.launcher import run_graph, run_timing  # noqa: E402
 from soak import cpu_steal_s  # noqa: E402 - scripts/, beside this one
 
@@ -68,7 +72,7 @@ def percentiles(values: list[float]) -> dict:
 class Listener:
     """DDS source timestamps of the timed topics, and (bus) the hub's stamp of each tick's last command frame."""
 
-    def __init__(self, domain: int, channel: str | None):
+    def __init__(self, domain: int, channel: str | None, interface: str = "remote"):
         import rclpy
         from rclpy.executors import SingleThreadedExecutor
         from rclpy.node import Node
@@ -77,6 +81,7 @@ class Listener:
         from flywheel_hybrid.ros.nodes.common import control_qos
 
         self.rclpy = rclpy
+        self.interface = interface
         self.ctx = rclpy.Context()
         use_shipped_profile()            # the graph's Fast DDS profile
         rclpy.init(context=self.ctx, domain_id=domain)
@@ -122,13 +127,13 @@ class Listener:
         first, last = cmd.messages[0].frame_id, cmd.messages[-1].frame_id
         # only the two frames it times: the hub sends this extra client nothing else (it is the
         # benchmark's own load on the machine it measures)
-        port = open_port("remote", channel, 500000, ids=(first, last))
+        port = open_port(self.interface, channel, 500000, ids=(first, last))
         tick = None
         try:
             while not self.stop.is_set():
                 try:
-                    msg = port.bus.recv(0.1)
-                except WebsocketClosed:           # the hub ends with the ECU, after its results
+                    msg = port.recv(0.1)
+                except (WebsocketClosed, can.CanOperationError):   # the hub ends with the ECU, after its results
                     break
                 if msg is None:
                     continue
@@ -162,20 +167,22 @@ class Listener:
         return out, {"pedal": diff(ped, self.bus_ns or cmd)}
 
 
-def one_run(cycle: str, plant: str, domain: int, record_dir: str) -> tuple[dict, list[float]]:
+def one_run(cycle: str, plant: str, domain: int, record_dir: str, interface: str) -> tuple[dict, list[float]]:
     """One real-time run with the listener beside it: its figures and the raw headline latencies."""
-    channel = f"ws://127.0.0.1:{BUS_PORT_BASE + domain}/" if plant == "bus" else None
+    channel = run_channel(interface, domain) if plant == "bus" else None
     load0, steal0 = os.getloadavg(), cpu_steal_s()
-    listener = Listener(domain, channel)
+    listener = Listener(domain, channel, interface)
+    overrides = {"bus_interface": interface, "bus_channel": channel} if plant == "bus" else {}
     try:
-        g = run_graph("hybrid", cycle, True, default_config_files(), {}, record_dir, domain, 900.0,
+        g = run_graph("hybrid", cycle, True, default_config_files(), overrides, record_dir, domain, 900.0,
                       log=lambda *a, **k: None, plant=plant)
     finally:
         listener.close()
     lat, raw = listener.latencies()
     pl = g.get("plant") or {}
     timing = pl.get("timing") or {}
-    out = {"plant": plant, "domain_id": domain, "outcome": g["outcome"], "ticks": pl.get("ticks"),
+    out = {"plant": plant, "interface": interface if plant == "bus" else None, "domain_id": domain,
+           "outcome": g["outcome"], "ticks": pl.get("ticks"),
            "wall_s": pl.get("wall_s"), "loadavg_before": [round(x, 2) for x in load0],
            "loadavg_after": [round(x, 2) for x in os.getloadavg()],
            "cpu_steal_s": round(cpu_steal_s() - steal0, 2), **lat,
@@ -201,27 +208,37 @@ def main(argv=None) -> int:
     ap.add_argument("--domain-id", type=int, required=True, help="first ROS domain (one per repeat)")
     ap.add_argument("--record-dir", default=os.path.join("out", "bench_bus"))
     ap.add_argument("--json", help="write the numbers here")
+    ap.add_argument("--interface", default=None,
+                    help="bus_interface(s) of --plant bus, comma-separated (default: the shipped config's); "
+                         "each repeat runs them one after the other, so they share the machine's hour")
     a = ap.parse_args(argv)
-    runs, pooled = [], []
+    interfaces = (a.interface or load_params().bus_interface).split(",") if a.plant == "bus" else ["-"]
+    runs, pooled = [], {i: [] for i in interfaces}
     headline = "pedal_to_bus_frame_ms" if a.plant == "bus" else "pedal_to_command_ms"
     for i in range(a.repeats):
-        res, raw = one_run(a.cycle, a.plant, a.domain_id + i, os.path.join(a.record_dir, f"run{i}"))
-        runs.append(res)
-        pooled += raw
-        print(json.dumps(res), flush=True)
-    p99s = [r[headline].get("p99") for r in runs if r[headline].get("n")]
+        for j, interface in enumerate(interfaces):
+            n = i * len(interfaces) + j
+            res, raw = one_run(a.cycle, a.plant, a.domain_id + n, os.path.join(a.record_dir, f"run{n}"), interface)
+            runs.append(res)
+            pooled[interface] += raw
+            print(json.dumps(res), flush=True)
+
+    def summarise(rs, raw):
+        p99s = [r[headline].get("p99") for r in rs if r[headline].get("n")]
+        return {"pooled": percentiles(raw), "p99_per_run": p99s, "p99_per_run_min": min(p99s, default=None),
+                "p99_per_run_max": max(p99s, default=None),
+                "late_ticks": [r["late_ticks"] for r in rs], "safe_ticks": [r["safe_ticks"] for r in rs],
+                "outcomes": [r["outcome"] for r in rs], "trace_miss_s": [r["trace_miss_s"] for r in rs],
+                "cpu_steal_s": [r["cpu_steal_s"] for r in rs]}
+    by = {i: summarise([r for r in runs if (r["interface"] or "-") == i], pooled[i]) for i in interfaces}
     summary = {"cycle": a.cycle, "plant": a.plant, "repeats": a.repeats, "headline": headline,
-               "pooled": percentiles(pooled), "p99_per_run_min": min(p99s, default=None),
-               "p99_per_run_max": max(p99s, default=None),
-               "late_ticks": [r["late_ticks"] for r in runs], "safe_ticks": [r["safe_ticks"] for r in runs],
-               "outcomes": [r["outcome"] for r in runs], "trace_miss_s": [r["trace_miss_s"] for r in runs],
-               "runs": runs}
+               **(by[interfaces[0]] if len(interfaces) == 1 else {"by_interface": by}), "runs": runs}
     print(json.dumps({k: v for k, v in summary.items() if k != "runs"}, indent=2))
     if a.json:
         os.makedirs(os.path.dirname(os.path.abspath(a.json)), exist_ok=True)
         with open(a.json, "w", encoding="utf-8") as f:
             json.dump(summary, f, indent=2)
-    return 0 if all(o == "done" for o in summary["outcomes"]) else 1
+    return 0 if all(r["outcome"] == "done" for r in runs) else 1
 
 
 if __name__ == "__main__":

@@ -29,7 +29,8 @@ from flywheel_hybrid.model.cycles import load_cycle  # noqa: E402
 from flywheel_hybrid.model.sim import run  # noqa: E402
 from flywheel_hybrid.params import default_config_files, load_params  # noqa: E402
 from flywheel_hybrid.ros import contract  # noqa: E402
-from flywheel_hybrid.ros.graph import BUS_PORT_BASE, ECU, NODES, PLANTS, Graph  # noqa: E402
+from flywheel_hybrid.bus.transport import run_channel  # noqa: E402
+from flywheel_hybrid.ros.graph import ECU, NODES, PLANTS, Graph  # noqa: E402
 from flywheel_hybrid.ros.nodes.common import (control_qos, diagnostics_qos, node_of_status,  # noqa: E402
                                               status_values)
 
@@ -90,8 +91,8 @@ class Plant:
         return dict({k: bus[k] for k in keys}, **{"ecu_" + k: bus["ecu"][k] for k in keys})
 
     def params(self, domain: int) -> dict:
-        """Plant parameters of a graph in ``domain`` (the bus: its loopback hub)."""
-        return {"bus_channel": f"ws://127.0.0.1:{BUS_PORT_BASE + domain}/"} if self.choice == "bus" else {}
+        """Plant parameters of a graph in ``domain`` (the bus: its own host-local bus)."""
+        return {"bus_channel": run_channel(load_params().bus_interface, domain)} if self.choice == "bus" else {}
 
 
 PLANT = {"sim": Plant("sim", PLANTS["sim"], respawn_cycle=SHORT),

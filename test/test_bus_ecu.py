@@ -1,8 +1,10 @@
-"""The ECU simulator as a real process behind the loopback bus, driven by an in-test VCU (no ROS).
+"""The ECU simulator as a real process behind a host-local bus, driven by an in-test VCU (no ROS).
 
 The VCU here is the batch runner's own controller chain (driver, pedal map, steering,
-controllers of ``flywheel_hybrid.model.sim.Loop``) on a python-can ``remote`` client, so the
-lockstep run over the bus must equal ``run(p, cycle, interface=Codec())`` to the bit.
+controllers of ``flywheel_hybrid.model.sim.Loop``) on a python-can bus, so the lockstep run over
+the bus must equal ``run(p, cycle, interface=Codec())`` to the bit.  The ECU tests run on both
+host-local buses: ``remote`` (a client of the ECU's loopback hub) and ``udp_multicast`` (an
+interface-local IPv6 group).
 """
 import json
 import os
@@ -18,7 +20,7 @@ import pytest
 from flywheel_hybrid.bus import buslog
 from flywheel_hybrid.bus.codec import Codec
 from flywheel_hybrid.bus.link import Link
-from flywheel_hybrid.bus.transport import BusConfigError, open_port
+from flywheel_hybrid.bus.transport import BusConfigError, multicast_group, open_port
 from flywheel_hybrid.model.controllers import safe_command
 from flywheel_hybrid.model.cycles import load_cycle
 from flywheel_hybrid.model.plant import Driveline
@@ -31,8 +33,18 @@ CODEC = Codec()
 
 
 def port_for(k):
-    """Loopback TCP port of a test's bus hub, in the suite's own block."""
+    """Loopback port of a test's bus, in the suite's own block."""
     return 47000 + 10 * BASE + k
+
+
+BUSES = ("remote", "udp_multicast")
+
+
+def channel_for(interface, k):
+    """A test's own host-local bus channel (``udp_multicast``: the group ff01::4649:<port>, apart
+    from the graph runs' ff01::4648:<domain>)."""
+    port = port_for(k if interface == "remote" else k + 5)
+    return f"ws://127.0.0.1:{port}/" if interface == "remote" else f"[ff01::4649:{port:x}]:{port}"
 
 
 @pytest.fixture
@@ -43,12 +55,13 @@ def short_cycle(tmp_path):
 
 
 class Ecu:
-    def __init__(self, tmp_path, port, **params):
-        self.channel = f"ws://127.0.0.1:{port}/"
+    def __init__(self, tmp_path, interface, k, **params):
+        self.interface, self.channel = interface, channel_for(interface, k)
         self.results = tmp_path / "ecu.json"
         self.log = tmp_path / "ecu_bus.blf"
         cmd = [sys.executable, "-m", "flywheel_hybrid.bus.ecu_sim", "--serve-bus", "--bus-log", str(self.log),
-               "--results", str(self.results), "-p", f"bus_channel:={self.channel}"]
+               "--results", str(self.results), "-p", f"bus_interface:={interface}",
+               "-p", f"bus_channel:={self.channel}"]
         for k, v in params.items():
             cmd += ["-p", f"{k}:={v}"]
         self.proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -72,12 +85,12 @@ class Ecu:
         return self.proc.returncode, err
 
 
-def vcu(p, channel, answer_until=None, max_age_s=5.0, inject=None):
+def vcu(p, ecu, answer_until=None, max_age_s=5.0, inject=None):
     """The controller chain on the bus: answers each measurement set; returns (link, ticks answered).
 
     ``inject(k, cmd, port)``, when given, runs just before the genuine command set of tick k is sent."""
     loop = Loop(p, load_cycle(p.cycle))
-    link = Link(open_port("remote", channel, 500000), CODEC.command, CODEC.measurement, 3, max_age_s,
+    link = Link(open_port(ecu.interface, ecu.channel, 500000), CODEC.command, CODEC.measurement, 3, max_age_s,
                 CODEC.results_id)
     dt = p.control_period_s
     answered = []
@@ -100,11 +113,12 @@ def vcu(p, channel, answer_until=None, max_age_s=5.0, inject=None):
     return link, answered
 
 
-def test_lockstep_over_the_bus_equals_batch_through_the_codec(short_cycle, tmp_path):
+@pytest.mark.parametrize("interface", BUSES)
+def test_lockstep_over_the_bus_equals_batch_through_the_codec(short_cycle, tmp_path, interface):
     p = load_params(overrides={"cycle": short_cycle, "flywheel_initial_speed_rad_s": 420.0})
-    ecu = Ecu(tmp_path, port_for(1), cycle=short_cycle, flywheel_initial_speed_rad_s=420.0, lockstep="true")
+    ecu = Ecu(tmp_path, interface, 1, cycle=short_cycle, flywheel_initial_speed_rad_s=420.0, lockstep="true")
     try:
-        link, answered = vcu(p, ecu.channel)
+        link, answered = vcu(p, ecu)
         doc = ecu.wait_results(30.0)
         link.close()
     finally:
@@ -155,14 +169,15 @@ class Attacker:
             self.sent["garbage"] += 1
 
 
-def test_faults_on_the_bus_are_dropped_counted_and_change_no_command(short_cycle, tmp_path):
+@pytest.mark.parametrize("interface", BUSES)
+def test_faults_on_the_bus_are_dropped_counted_and_change_no_command(short_cycle, tmp_path, interface):
     """Corrupted CRC, replayed, skipped, delayed and garbage command frames on the real bus into a
     lockstep ECU: every one dropped and counted, and the run is still the batch run to the bit."""
     p = load_params(overrides={"cycle": short_cycle, "flywheel_initial_speed_rad_s": 420.0})
-    ecu = Ecu(tmp_path, port_for(4), cycle=short_cycle, flywheel_initial_speed_rad_s=420.0, lockstep="true")
+    ecu = Ecu(tmp_path, interface, 4, cycle=short_cycle, flywheel_initial_speed_rad_s=420.0, lockstep="true")
     attack = Attacker()
     try:
-        link, answered = vcu(p, ecu.channel, inject=attack)
+        link, answered = vcu(p, ecu, inject=attack)
         doc = ecu.wait_results(30.0)
         link.close()
     finally:
@@ -183,13 +198,14 @@ def test_faults_on_the_bus_are_dropped_counted_and_change_no_command(short_cycle
     assert b["frames_rx"] == 2200 * 3 + n_bad
 
 
-def test_silent_bus_drives_the_ecu_safe_within_3_ticks(tmp_path):
+@pytest.mark.parametrize("interface", BUSES)
+def test_silent_bus_drives_the_ecu_safe_within_3_ticks(tmp_path, interface):
     cyc = tmp_path / "drive.csv"
     cyc.write_text("t_s,v_mps\n0,0\n0.5,0\n2,3\n4,3\n")
     p = load_params(overrides={"cycle": str(cyc), "driveline": "direct"})
-    ecu = Ecu(tmp_path, port_for(2), cycle=str(cyc), driveline="direct", lockstep="false")
+    ecu = Ecu(tmp_path, interface, 2, cycle=str(cyc), driveline="direct", lockstep="false")
     try:
-        link, answered = vcu(p, ecu.channel, answer_until=150, max_age_s=0.008)
+        link, answered = vcu(p, ecu, answer_until=150, max_age_s=0.008)
         doc = ecu.wait_results(30.0)
         link.close()
     finally:
@@ -209,6 +225,51 @@ def test_remote_bus_refuses_a_non_loopback_channel():
     for ch in ("ws://192.0.2.1:47000/", "ws://example.org:47000/", "ws://127.0.0.1/"):
         with pytest.raises(BusConfigError):
             open_port("remote", ch, 500000)
+
+
+def test_multicast_bus_refuses_any_group_that_could_leave_the_machine():
+    """Only an interface-local IPv6 group (ff01::/16) with a port: link-local and wider scopes,
+    IPv4 groups, unicast addresses and malformed channels are refused."""
+    for ch in ("[ff02::1]:47000", "[ff05::4648:1]:47000", "[ff0e::1]:47000", "[239.74.163.2]:47000",
+               "239.74.163.2:47000", "[fe80::1]:47000", "[::1]:47000", "[ff01::1]", "ff01::1:47000",
+               "[ff01::1]:0", "[ff01::1]:70000", "ws://127.0.0.1:47000/"):
+        with pytest.raises(BusConfigError):
+            multicast_group(ch)
+    assert multicast_group("[ff01::4648:1]:46001") == ("ff01::4648:1", 46001)
+
+
+def _ip6_counters() -> dict:
+    with open("/proc/net/snmp6", encoding="ascii") as f:
+        return {line.split()[0]: int(line.split()[1]) for line in f if len(line.split()) == 2}
+
+
+def test_multicast_bus_delivers_to_the_other_members_in_order_and_never_off_the_machine():
+    """Every frame reaches every other member, in order; a member's own frames are not handed back
+    to it (counted as echoes); the members are counted; and no datagram is sent out of any network
+    device (the kernel's count of IPv6 multicast packets sent does not move by the frames sent)."""
+    ch = channel_for("udp_multicast", 0)
+    a = open_port("udp_multicast", ch, 500000, serve=True)
+    b = open_port("udp_multicast", ch, 500000)
+    c = open_port("udp_multicast", ch, 500000, ids=(0x101,))
+    n = 300
+    try:
+        assert a.peers() == 2 and b.peers() == 2
+        before = _ip6_counters()
+        for i in range(n):
+            a.send(0x100 + i % 3, bytes([i % 256] * 8))
+        got = [b.recv(5.0) for _ in range(n)]
+        own = a.recv(0.3)
+        only = []
+        while (m := c.recv(0.3)) is not None:
+            only.append(m)
+        after = _ip6_counters()
+    finally:
+        for port in (a, b, c):
+            port.close()
+    assert [(m.arbitration_id, m.data[0]) for m in got] == [(0x100 + i % 3, i % 256) for i in range(n)]
+    assert own is None and a.echoes == n
+    assert [m.data[0] for m in only] == [i % 256 for i in range(1, n, 3)]
+    assert after["Ip6OutMcastPkts"] - before["Ip6OutMcastPkts"] < n, (before, after)
 
 
 def test_bus_log_replay_sends_the_logged_frames_in_order(tmp_path):

@@ -90,10 +90,11 @@ def main(argv=None) -> int:
     ap.add_argument("log", help="ASC or BLF file")
     ap.add_argument("--ids", default="", help="only these frame ids, e.g. 0x200-0x204,0x7f0")
     ap.add_argument("--fast", action="store_true", help="no recorded timing: frames back to back")
-    ap.add_argument("--interface", default="remote")
-    ap.add_argument("--channel", default="ws://127.0.0.1:47100/")
+    ap.add_argument("--interface", default="udp_multicast", help="python-can interface (as bus_interface)")
+    ap.add_argument("--channel", default="[ff01::4648:1]:47100", help="python-can channel (as bus_channel)")
     ap.add_argument("--bitrate", type=int, default=500000)
-    ap.add_argument("--serve-bus", action="store_true", help="serve the loopback hub at --channel")
+    ap.add_argument("--serve-bus", action="store_true",
+                    help="own the bus: serve the loopback hub of 'remote' at --channel, wait for a peer")
     ap.add_argument("--wait-peer-s", type=float, default=10.0, help="with --serve-bus: wait for a client")
     ap.add_argument("--linger-s", type=float, default=1.0,
                     help="with --serve-bus: keep the hub up this long after the last frame (delivery)")

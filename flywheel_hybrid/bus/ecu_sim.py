@@ -164,7 +164,7 @@ def main(argv=None) -> int:
     if not p.lockstep:      # before the bus opens: the hub's threads inherit the policy
         realtime = apply_realtime(p.realtime_priority, p.realtime_lock_memory,
                                   lambda line: print(f"[vehicle_ecu_sim] {line}", file=sys.stderr, flush=True))
-    if a.serve_bus:     # the hub's threads hand frames over at once (default GIL switch interval 5 ms)
+    if a.serve_bus and p.bus_interface == "remote":    # the hub's threads hand frames over at once (default 5 ms)
         sys.setswitchinterval(HUB_SWITCH_INTERVAL_S)
     port = open_port(p.bus_interface, p.bus_channel, p.bus_bitrate, serve=a.serve_bus)
     max_age = p.lockstep_timeout_s if p.lockstep else p.bus_max_frame_age_s

@@ -17,6 +17,10 @@ from flywheel_hybrid.bus.codec import FrameSet
 from flywheel_hybrid.bus.transport import BusPort
 
 
+RESULTS_BLOCK = 32              # results transfer: frames per block (ISO 15765-2 block size BS) ...
+RESULTS_BLOCK_GAP_S = 0.001     # ... and the pause between blocks (assumed; 360 frames take ~11 ms)
+
+
 class Link:
     """Bus end: ``send(tick, record)`` out, ``poll``/``wait_set`` in.
 
@@ -56,9 +60,15 @@ class Link:
         return frames
 
     def send_results(self, doc: dict) -> None:
-        """Send a JSON document as one ISO 15765-2 transfer."""
+        """Send a JSON document as one ISO 15765-2 transfer, in blocks of ``RESULTS_BLOCK`` frames
+        ``RESULTS_BLOCK_GAP_S`` apart (as a receiver's flow control would ask; a 2.5 kB results
+        document is 360 frames, more than a datagram bus's default receive buffer holds at once)."""
         payload = json.dumps(doc, allow_nan=False, separators=(",", ":")).encode()
-        self._out([(self.results_id, data) for data in isotp.segments(payload)])
+        frames = [(self.results_id, data) for data in isotp.segments(payload)]
+        for i in range(0, len(frames), RESULTS_BLOCK):
+            if i:
+                time.sleep(RESULTS_BLOCK_GAP_S)
+            self._out(frames[i:i + RESULTS_BLOCK])
 
     def _out(self, frames: list[tuple[int, bytes]]) -> None:
         # the whole set goes on the bus first, then into the log (logging is off the latency path)
@@ -71,7 +81,7 @@ class Link:
     def poll(self, timeout_s: float):
         """Wait up to ``timeout_s`` for one frame; ``(tick, record)`` when it completes a set."""
         try:
-            msg = self.port.bus.recv(max(0.0, timeout_s))
+            msg = self.port.recv(max(0.0, timeout_s))
         except Exception as e:        # noqa: BLE001 - a broken bus is silence to the E2E checks
             self.bus_errors += 1
             self.last_error = repr(e)

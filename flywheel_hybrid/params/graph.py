@@ -84,15 +84,17 @@ class BusConfig:
 
     COMPONENT: ClassVar[str] = 'bus'
 
-    bus_interface: str = param('remote', '-', None, None,
+    bus_interface: str = param('udp_multicast', '-', None, None,
                                'assumed',
                                "python-can interface of the vehicle bus: 'socketcan', 'pcan', 'vector' on a car; "
-                               "'remote' (python-can-remote over loopback TCP, docs/VEHICLE_BUS.md) between processes "
-                               'here.')
-    bus_channel: str = param('ws://127.0.0.1:47100/', '-', None, None,
+                               "between processes on one machine 'udp_multicast' (an interface-local IPv6 group, "
+                               "no hub) or 'remote' (python-can-remote: a hub over loopback TCP); docs/VEHICLE_BUS.md.")
+    bus_channel: str = param('[ff01::4648:1]:47100', '-', None, None,
                              'assumed',
-                             "python-can channel: 'can0' (socketcan), 'PCAN_USBBUS1', ...; for 'remote' the loopback "
-                             'URL of the bus hub (a non-loopback host is refused).')
+                             "python-can channel: 'can0' (socketcan), 'PCAN_USBBUS1', ...; for 'udp_multicast' "
+                             "[ff01::GROUP]:PORT (any group outside ff01::/16 is refused), for 'remote' the loopback "
+                             'URL of the bus hub, ws://127.0.0.1:PORT/ (a non-loopback host is refused). '
+                             'flywheel-hybrid launch gives each run its own (port 46000 + domain id).')
     bus_bitrate: int = param(500000, 'bit/s', 10000, 1000000,
                              'assumed (powertrain CAN)',
                              'Bit rate of the vehicle bus (8 frames per 10 ms are about 21 % of 500 kbit/s).')

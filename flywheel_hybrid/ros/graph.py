@@ -38,7 +38,6 @@ DDS_PORT_BASE, DDS_DOMAIN_GAIN = 7400, 250      # RTPS well-known ports: PB + DG
 CONTROL_NODES = ("driver", "pedal_translation", "steering_management", "component_controllers")
 ECU = "vehicle_ecu_sim"          # the bus-side vehicle of ``--plant bus`` (a process, not a ROS node)
 PLANTS = {"sim": ("plant_simulator",), "bus": ("vehicle_bus_bridge", ECU)}
-BUS_PORT_BASE = 46000            # the loopback bus hub of a bus run listens on BUS_PORT_BASE + domain id
 
 
 STACKS_WAIT_S = 1.0              # stop(): time a hung process gets to write its stacks before SIGKILL

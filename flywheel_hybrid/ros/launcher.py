@@ -23,10 +23,11 @@ import signal
 import threading
 import time
 
+from flywheel_hybrid.bus.transport import run_channel
 from flywheel_hybrid.model.cycles import load_cycle
-from flywheel_hybrid.params import default_config_files, drivelines, load_from_args, parse_override
+from flywheel_hybrid.params import default_config_files, drivelines, load_from_args, load_params, parse_override
 from flywheel_hybrid.ros import contract
-from flywheel_hybrid.ros.graph import (BUS_PORT_BASE, CONTROL_NODES, ECU, NODES, PLANTS, ExitWatch, Graph,
+from flywheel_hybrid.ros.graph import (CONTROL_NODES, ECU, NODES, PLANTS, ExitWatch, Graph,
                                        shm_clean, shm_orphans, shm_segments)
 from flywheel_hybrid.ros.recording import recording_stem
 from flywheel_hybrid.ros.spinner import SPIN_HEALTH_KEYS
@@ -136,8 +137,9 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
     params.update({"driveline": driveline, "cycle": cycle_name, "lockstep": not realtime,
                    "graph_nodes": ",".join(n for n in nodes if n != ECU), "record_dir": record_dir,
                    "results_file": results_file})
-    if plant == "bus":
-        params.setdefault("bus_channel", f"ws://127.0.0.1:{BUS_PORT_BASE + domain_id}/")
+    if plant == "bus":      # the run's own host-local bus (port and group of its domain)
+        interface = params.get("bus_interface") or load_params(param_files).bus_interface
+        params.setdefault("bus_channel", run_channel(interface, domain_id))
     sup = Supervisor(domain_id, namespace)
     t_start = time.monotonic()
     graph = Graph(domain_id, param_files, params, log_dir, nodes, namespace)
