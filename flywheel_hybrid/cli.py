@@ -171,7 +171,7 @@ def build_parser() -> argparse.ArgumentParser:
                     help="restart a control node that dies (lockstep: the run still equals batch)")
     la.add_argument("--namespace", default="", help="ROS namespace of the graph (e.g. /car2)")
     la.add_argument("--plant", choices=("sim", "bus"), default="sim",
-                    help="sim: plant_simulator; bus: vehicle_bus_bridge + the bus-side vehicle over a loopback CAN hub")
+                    help="sim: plant_simulator; bus: vehicle_bus_bridge + the bus-side vehicle on a host-local CAN bus")
     la.set_defaults(func=cmd_launch)
     c = sub.add_parser("calibrate", help="fit fuel_map_scale to the direct driveline's 6.7 l/100 km")
     _common(c)

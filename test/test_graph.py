@@ -84,7 +84,7 @@ def test_lockstep_control_nodes_take_each_tick_in_one_wake_up(short_cycle, tmp_p
 
 @pytest.mark.parametrize("driveline,plant,k", [("hybrid", "sim", 1), ("direct", "sim", 2), ("hybrid", "bus", 17)])
 def test_lockstep_graph_equals_batch_and_records(short_cycle, tmp_path, driveline, plant, k):
-    """Both plant choices: the simulator node, or the bridge + bus-side vehicle over a CAN hub."""
+    """Both plant choices: the simulator node, or the bridge + bus-side vehicle over a host-local CAN bus."""
     rec = tmp_path / "rec"
     g = run_graph(driveline, short_cycle, False, default_config_files(), OVERRIDES, str(rec), DOMAIN + k, 240.0,
                   plant=plant)

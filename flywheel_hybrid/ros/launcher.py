@@ -120,7 +120,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
     """Run one driveline over a cycle on the distributed graph; the run's document.
 
     ``plant``: ``sim`` (plant_simulator) or ``bus`` (vehicle_bus_bridge + the bus-side vehicle
-    ``vehicle_ecu_sim`` on a loopback CAN hub; every other node unchanged).
+    ``vehicle_ecu_sim`` on a host-local CAN bus; every other node unchanged).
 
     ``on_start(graph)``, when given, is called once the processes are started (fault
     injection in the launch tests)."""
