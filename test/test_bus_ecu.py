@@ -272,6 +272,31 @@ def test_multicast_bus_delivers_to_the_other_members_in_order_and_never_off_the_
     assert after["Ip6OutMcastPkts"] - before["Ip6OutMcastPkts"] < n, (before, after)
 
 
+def test_multicast_bus_drops_and_counts_datagrams_that_are_no_frame_without_pausing():
+    """A flood of datagrams on the group that do not decode as frames (garbage bytes, empty,
+    oversized) is dropped and counted, not raised as a bus error (on which the link pauses), and
+    the genuine frame behind it is returned."""
+    import socket
+    ch = channel_for("udp_multicast", 1)
+    group, port = multicast_group(ch)
+    rx = open_port("udp_multicast", ch, 500000)
+    tx = open_port("udp_multicast", ch, 500000)
+    raw = socket.socket(socket.AF_INET6, socket.SOCK_DGRAM)
+    raw.setsockopt(socket.IPPROTO_IPV6, socket.IPV6_MULTICAST_HOPS, 0)
+    junk = [b"garbage", b"", bytes(range(256)) * 4, b"\xc1" * 8] * 50
+    try:
+        for data in junk:
+            raw.sendto(data, (group, port))
+        tx.send(0x100, bytes(8))
+        msg = rx.recv(5.0)
+    finally:
+        raw.close()
+        for p in (rx, tx):
+            p.close()
+    assert msg is not None and msg.arbitration_id == 0x100
+    assert rx.undecodable == len(junk)
+
+
 def test_bus_log_replay_sends_the_logged_frames_in_order(tmp_path):
     path = str(tmp_path / "drive.blf")
     log = buslog.BusLog(path)

@@ -102,13 +102,12 @@ def group_members(group: str) -> int:
     return n
 
 
-def _grow_receive_buffer(fd: int, nbytes: int) -> int:
+def _grow_receive_buffer(fd: int, nbytes: int) -> None:
     """Ask for an ``nbytes`` receive buffer on socket ``fd`` (python-can's own socket, through a
-    duplicate of its descriptor); returns what the kernel granted."""
+    duplicate of its descriptor; the kernel caps it)."""
     s = socket.fromfd(fd, socket.AF_INET6, socket.SOCK_DGRAM)
     try:
         s.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, nbytes)
-        return s.getsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF)
     finally:
         s.close()
 
@@ -124,9 +123,9 @@ class BusPort:
         self.group = group              # udp_multicast: the group; every member gets its own frames back
         self.sent_ids: set[int] = set()
         self.echoes = 0                 # own frames dropped on receipt (udp_multicast)
-        self.receive_buffer_bytes = None    # udp_multicast: what the kernel granted
+        self.undecodable = 0            # datagrams on the group that are no frame, dropped (udp_multicast)
         if group is not None:
-            self.receive_buffer_bytes = _grow_receive_buffer(bus.fileno(), RECEIVE_BUFFER_BYTES)
+            _grow_receive_buffer(bus.fileno(), RECEIVE_BUFFER_BYTES)
 
     def peers(self) -> int | None:
         """Other processes on the bus this port serves: the hub's clients (``remote``), the other
@@ -147,12 +146,20 @@ class BusPort:
 
     def recv(self, timeout_s: float) -> can.Message | None:
         """The next frame from another sender within ``timeout_s`` (None if none): on a bus that
-        hands a member its own frames back, those (ids this port has sent) are dropped."""
+        hands a member its own frames back, those (ids this port has sent) are dropped, and so is
+        a datagram on the group that does not decode as a frame (counted; the bus is not broken,
+        so it is not raised as a bus error, which the link answers by pausing)."""
         if self.group is None:
             return self.bus.recv(timeout_s)
         deadline = time.monotonic() + timeout_s
         while True:
-            msg = self.bus.recv(max(0.0, deadline - time.monotonic()))
+            try:
+                msg = self.bus.recv(max(0.0, deadline - time.monotonic()))
+            except can.CanOperationError as e:
+                if isinstance(e.__cause__, OSError):      # the socket itself failed
+                    raise
+                self.undecodable += 1
+                continue
             if msg is None or msg.arbitration_id not in self.sent_ids:
                 return msg
             self.echoes += 1
