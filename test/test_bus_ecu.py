@@ -20,7 +20,7 @@ import pytest
 from flywheel_hybrid.bus import buslog
 from flywheel_hybrid.bus.codec import Codec
 from flywheel_hybrid.bus.link import Link
-from flywheel_hybrid.bus.transport import BusConfigError, multicast_group, open_port
+from flywheel_hybrid.bus.transport import BusConfigError, BusPort, multicast_group, open_port
 from flywheel_hybrid.model.controllers import safe_command
 from flywheel_hybrid.model.cycles import load_cycle
 from flywheel_hybrid.model.plant import Driveline
@@ -295,6 +295,32 @@ def test_multicast_bus_drops_and_counts_datagrams_that_are_no_frame_without_paus
             p.close()
     assert msg is not None and msg.arbitration_id == 0x100
     assert rx.undecodable == len(junk)
+
+
+class _FloodBus:
+    """A bus whose every receive is junk (or, with ``echo``, the port's own frame), as under a
+    flood faster than the port reads; it gives up after ``limit`` receives."""
+
+    def __init__(self, echo_id=None, limit=1000):
+        self.echo_id, self.limit, self.calls = echo_id, limit, 0
+
+    def recv(self, timeout):
+        self.calls += 1
+        if self.calls > self.limit:
+            return None
+        if self.echo_id is not None:
+            return can.Message(arbitration_id=self.echo_id, data=bytes(8), is_extended_id=False)
+        raise can.CanOperationError("not a frame")      # python-can's decode failure: no OSError cause
+
+
+def test_multicast_port_keeps_its_timeout_under_a_flood_of_junk_or_echoes():
+    """recv(timeout) returns None once its time is up, however many dropped datagrams are still
+    queued: a flood faster than the port reads cannot hold the bridge's bus thread."""
+    for bus, counter in ((_FloodBus(), "undecodable"), (_FloodBus(echo_id=0x100), "echoes")):
+        port = BusPort(bus)
+        port.group, port.sent_ids = "ff01::4649:1", {0x100}     # a member of a group, as open_port makes it
+        assert port.recv(0.0) is None
+        assert bus.calls == 1 and getattr(port, counter) == 1, (counter, bus.calls)
 
 
 def test_bus_log_replay_sends_the_logged_frames_in_order(tmp_path):

@@ -153,16 +153,19 @@ class BusPort:
             return self.bus.recv(timeout_s)
         deadline = time.monotonic() + timeout_s
         while True:
+            left = deadline - time.monotonic()
             try:
-                msg = self.bus.recv(max(0.0, deadline - time.monotonic()))
+                msg = self.bus.recv(max(0.0, left))
             except can.CanOperationError as e:
                 if isinstance(e.__cause__, OSError):      # the socket itself failed
                     raise
                 self.undecodable += 1
-                continue
-            if msg is None or msg.arbitration_id not in self.sent_ids:
-                return msg
-            self.echoes += 1
+            else:
+                if msg is None or msg.arbitration_id not in self.sent_ids:
+                    return msg
+                self.echoes += 1
+            if left <= 0.0:     # a flood of such datagrams cannot hold the caller past its timeout
+                return None
 
     def close(self) -> None:
         """Leave the bus (and stop the hub this port serves)."""
