@@ -36,6 +36,9 @@ from flywheel_hybrid.ros.nodes.common import (control_qos, diagnostics_qos, node
 
 SHORT = "t_s,v_mps\n0,0\n2,0\n6,4.2\n9,4.2\n13,8\n16,8\n19,0\n22,0\n"
 SHORT_TICKS = 2200
+# the sim's lockstep respawn cycle: SHORT twice and more, so the run is still going when a victim
+# dies at its random tick (a fast host steps SHORT in 2.4 s, and the killer's view of the tick lags)
+SHORT_60 = SHORT.rstrip("\n") + "\n26,4.2\n29,4.2\n33,8\n36,8\n39,0\n42,0\n46,4.2\n49,8\n56,0\n60,0\n"
 SHORT_13 = "t_s,v_mps\n0,0\n2,0\n6,4.2\n9,4.2\n13,0\n"     # 1300 ticks
 OVERRIDES = {"flywheel_initial_speed_rad_s": 420.0}       # the engine starts within the run
 # every graph test has its own ROS domain: DOMAIN + k; FLYWHEEL_TEST_DOMAIN_BASE moves the whole block.
@@ -95,7 +98,7 @@ class Plant:
         return {"bus_channel": run_channel(load_params().bus_interface, domain)} if self.choice == "bus" else {}
 
 
-PLANT = {"sim": Plant("sim", PLANTS["sim"], respawn_cycle=SHORT),
+PLANT = {"sim": Plant("sim", PLANTS["sim"], respawn_cycle=SHORT_60),
          "bus": Plant("bus", PLANTS["bus"], respawn_overrides=(("lockstep_timeout_s", 120.0),),
                       respawn_cycle=SHORT_13, respawn_kill_ticks=(150, 900))}
 
@@ -213,6 +216,10 @@ class Probe:
         m = Float64MultiArray()
         m.data = [float(x) for x in data]
         (self.fake[topic] if fake else self.pubs[topic]).publish(m)
+
+    def readers(self, topic, fake=False) -> int:
+        """Subscriptions matched by the probe's (or its impersonator's) writer of ``topic``."""
+        return (self.fake[topic] if fake else self.pubs[topic]).get_subscription_count()
 
     def forge_status(self, node, state, **values):
         """A DiagnosticStatus that claims to be ``node``'s (sent by the probe's own node)."""

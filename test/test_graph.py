@@ -152,8 +152,17 @@ def test_hostile_inputs_are_refused_counted_and_change_nothing(short_cycle, tmp_
     sent = {}
     try:
         with PlantGraph(tmp_path, DOMAIN + k, short_cycle, plant) as run:
-            assert probe.spin_until(lambda: probe.tick >= 300, 120.0), "graph did not start"
-            probe.spin_until(lambda: False, 1.0)        # the impersonators are known to every reader by now
+            # every writer of the probe matched by every reader of its topic (and, for the
+            # measurement, by the probe's own listener), else a message sent now is not theirs to refuse;
+            # not a fixed wait, and early: a fast host ran the whole lockstep cycle in 2.4 s, the probe's
+            # own view of the tick lags (it takes the measurements one by one), and a CI run that waited
+            # for tick 300 and 1 s more sent into a plant that had ended 1 s before
+            want = {t.name: len(contract.expected_subscribers(t, facts.nodes)) + (t is contract.MEASUREMENT)
+                    for t in contract.CONTROL_TOPICS}
+            assert probe.spin_until(lambda: probe.tick >= 10 and all(
+                probe.readers(name) >= n and probe.readers(name, fake=True) >= n for name, n in want.items()),
+                120.0), ("graph did not start", probe.tick,
+                         {n: (probe.readers(n), probe.readers(n, True)) for n in want})
             tick = probe.tick + 3
             for topic in contract.CONTROL_TOPICS:
                 msgs = hostile_messages(topic, tick)
@@ -161,6 +170,7 @@ def test_hostile_inputs_are_refused_counted_and_change_nothing(short_cycle, tmp_
                     probe.send(topic.name, data, fake=True)
                     probe.send(topic.name, data)
                 sent[topic.name] = len(msgs)
+            assert not run.plant_ended(), "the run ended before the hostile messages were sent: nothing tested"
             assert probe.spin_until(run.plant_ended, 240.0)
             alive = {n: p.poll() is None for n, p in run.procs.items() if n != facts.node}
         probe.spin_until(lambda: all(probe.state(n) == "stopped" for n in CONTROL + ("recorder",)), 20.0)
@@ -307,6 +317,14 @@ def test_lockstep_respawn_equals_batch(tmp_path, plant, victim, k):
     assert g["plant"]["results"]["energy_kj"] == ref["energy_kj"]
     assert g["plant"]["applied_commands"]["safe"] == 0
     assert any(e.get("back") for e in g["events"]), g["events"]
+    # the victim died during the run: the plant saw it dead at a tick of the run, and held that tick
+    # for it (in a CI run the kill came after the last tick, where results equal to batch prove
+    # nothing; only the missing "back" showed it).  Its return need not reach the plant: the
+    # restarted node's commands resume the run, and the last ticks can go before the report comes.
+    deaths = g["plant"]["deaths"]
+    assert [d["nodes"] for d in deaths] == [[victim]], deaths
+    assert deaths[0]["seen_at_tick"] < g["plant"]["ticks"] - 1, deaths
+    assert deaths[0].get("back_seen_at_tick", deaths[0]["seen_at_tick"]) >= deaths[0]["seen_at_tick"], deaths
 
 
 @pytest.mark.parametrize("plant,k", [("sim", 11), ("bus", 25)])

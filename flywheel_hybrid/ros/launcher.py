@@ -50,6 +50,7 @@ class Supervisor:
         from rclpy.node import Node
 
         from flywheel_hybrid.ros.nodes.common import Senders, diagnostics_qos
+        from flywheel_hybrid.ros.nodes.senders import HeldForSender
         from flywheel_hybrid.ros.dds_profile import use_shipped_profile
 
         from rclpy.signals import SignalHandlerOptions
@@ -63,16 +64,19 @@ class Supervisor:
         self.senders = Senders(self.node)
         self.health: dict[str, dict] = {}     # node -> its last validated values
         self.seen: dict[str, dict] = {}       # node -> state -> values (every state it reported)
-        self.sub = self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, self._on_diag,
+        # a restarted node's first words can come before the graph names their writer (its node name
+        # reaches us by discovery, possibly later than its data): held until it does, not dropped
+        self.held = HeldForSender(self.senders, self._on_diag)
+        self.sub = self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, self.held,
                                                  diagnostics_qos())
+        self.held.sub = self.sub
         self.wakeup = self.node.create_guard_condition(lambda: None)   # ends a wait: a process exited
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
 
-    def _on_diag(self, msg, info) -> None:
+    def _on_diag(self, msg, info, sender: str | None) -> None:
         from flywheel_hybrid.ros.nodes.common import node_of_status, status_values
 
-        sender = self.senders.name_of(self.sub, info)
         for st in msg.status:
             node = node_of_status(st)
             if node is None or node != sender or node == contract.SUPERVISOR:
@@ -99,16 +103,17 @@ class Supervisor:
         self.pub.publish(arr)
 
     def back(self, name: str, pid: int) -> bool:
-        """Has the restarted ``name`` (process ``pid``) reported ready?"""
-        h = self.health.get(name) or {}
-        return h.get("pid") == pid and h.get("state") in ("ready", "running")
+        """Has the restarted ``name`` (process ``pid``) reported ready (or running since)?"""
+        return any((self.seen.get(name) or {}).get(state, {}).get("pid") == pid for state in ("ready", "running"))
 
     def spin(self, timeout_s: float) -> None:
         self.ex.spin_once(timeout_sec=timeout_s)
+        self.held.flush()
 
     def close(self) -> None:
         import rclpy
 
+        self.held.flush(final=True)
         self.ex.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.ctx)
@@ -159,6 +164,21 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
     last_report = -1e9
     interrupted = []
     previous = {}
+
+    def note_back(now: float, late: bool = False) -> bool:
+        """Restarted nodes that have reported ready since: events, and no longer dead.  ``late``:
+        seen only in the words collected after the run ended (the run finished before they came)."""
+        found = False
+        for name, pid in list(restarted.items()):
+            if sup.back(name, pid):
+                del restarted[name]
+                dead.pop(name, None)
+                found = True
+                events.append({"t_s": round(now, 3), "node": name, "pid": pid, "back": True,
+                               **({"seen_after_the_run": True} if late else {})})
+                log(f"[{driveline}] {name} is back (pid {pid}) at {now:.2f} s{' (seen after the run)' if late else ''}")
+        return found
+
     if threading.current_thread() is threading.main_thread():       # signals reach the main thread only
         previous = {s: signal.signal(s, lambda signum, frame: interrupted.append(signum))
                     for s in (signal.SIGINT, signal.SIGTERM)}
@@ -192,13 +212,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
                     respawns[name] = respawns.get(name, 0) + 1
                     restarted[name] = graph.start(name).pid
                     events[-1]["respawned_pid"] = restarted[name]
-            for name, pid in list(restarted.items()):
-                if sup.back(name, pid):
-                    del restarted[name]
-                    dead.pop(name, None)
-                    changed = True
-                    events.append({"t_s": round(now, 3), "node": name, "pid": pid, "back": True})
-                    log(f"[{driveline}] {name} is back (pid {pid}) at {now:.2f} s")
+            changed = note_back(now) or changed
             # on a change, and again while there is anything to report: a node that has not named the
             # supervisor yet when the report arrives (a late joiner's history) ignores it, and takes the next
             if changed or ((dead or gone or degraded) and now - last_report >= REPORT_PERIOD_S):
@@ -222,6 +236,8 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
         while time.monotonic() < t_end and any(sup.health.get(n, {}).get("state") != "stopped"
                                                for n in graph.procs):
             sup.spin(0.02)
+        sup.held.flush(final=True)
+        note_back(time.monotonic() - t_start, late=True)
         sup.close()
     plant_doc = _read_json(results_file) or {}
     if outcome == "crashed" and reason is None:

@@ -23,7 +23,8 @@ control node's death within milliseconds; from the next tick the plant applies t
 command (engine off, clutches open, no brake, ratio held) until the node is back and fresh
 commands flow again.  In lockstep the plant holds the tick while a dead node is being
 restarted (``respawn``), and ends the run as ``failed`` when it is not; a command that does
-not come within ``lockstep_timeout_s`` ends it too.
+not come within ``lockstep_timeout_s`` ends it too.  The results list every death reported
+(``deaths``: ``nodes``, ``seen_at_tick``, ``back_seen_at_tick``).
 
 At the end the plant publishes ``done`` (or ``failed``) with the same results the batch
 runner computes (``flywheel_hybrid.model.sim.summarise``), writes them to ``results_file``
@@ -58,6 +59,7 @@ class PlantNode(GraphNode):
         self.contract_sub(contract.ACTUATOR_COMMAND, self.on_command, self.check_ratio)
         self.death_seen_at_tick = None
         self.back_seen_at_tick = None
+        self.deaths: list[dict] = []     # each death the supervisor reported: nodes, ticks seen dead / back
         self.applied = {"fresh": 0, "late": 0, "safe": 0}
         self.safe_entries: list[dict] = []
         self.in_safe = False
@@ -78,10 +80,12 @@ class PlantNode(GraphNode):
     def on_dead(self, dead: set) -> None:
         if dead and not self.dead:
             self.death_seen_at_tick = self.k
+            self.deaths.append({"nodes": sorted(dead), "seen_at_tick": self.k})
             self.in_safe = False          # a death opens its own safe entry, even within a stall's
             self.get_logger().error(f"supervisor reports {sorted(dead)} dead at tick {self.k}")
         elif self.dead and not dead:
             self.back_seen_at_tick = self.k
+            self.deaths[-1]["back_seen_at_tick"] = self.k
             self.get_logger().warning(f"supervisor reports {sorted(self.dead)} back at tick {self.k}")
         self.dead = {d for d in dead if d in CONTROL_NODES}
 
@@ -201,7 +205,7 @@ class PlantNode(GraphNode):
                       "realtime": self._health_extra.get("realtime")}
         doc = {"state": state, "ticks": ticks, "wall_s": wall, "sim_s": ticks * self.dt, "results": res,
                "timing": timing, "reason": reason, "applied_commands": self.applied,
-               "safe_entries": self.safe_entries}
+               "safe_entries": self.safe_entries, "deaths": self.deaths}
         write_results(self.p.results_file, doc)
         self.get_logger().info(outcome_line(state, ticks, res, reason))
         self.status(state, flush=True, **{k: v for k, v in doc.items() if k != "state"})

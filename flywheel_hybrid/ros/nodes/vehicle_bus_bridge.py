@@ -15,7 +15,8 @@ hub of ``flywheel-hybrid-ecu --serve-bus`` here).  Everything bus-side is ROS-fr
 - a control node reported dead by the supervisor: the safe command goes to the ECU at once and
   (real time) every cycle until the node is back, the controllers' commands are refused
   meanwhile; ``safe_entries`` as plant_simulator's (``tick``, ``death_seen_at_tick``,
-  ``back_seen_at_tick``, ``left_at_tick``: the first command forwarded again);
+  ``back_seen_at_tick``, ``left_at_tick``: the first command forwarded again), and in
+  ``deaths`` every death reported (``nodes``, ``seen_at_tick``, ``back_seen_at_tick``), lockstep too;
 - at the end the ECU's results transfer arrives: status ``done`` (``failed`` if the ECU says so)
   with the same ``results`` as plant_simulator (the ECU runs ``summarise``) and ``bus``: this
   end's frame counters, with the ECU's under ``bus.ecu``;
@@ -68,6 +69,7 @@ class BridgeNode(GraphNode):
         self.ratio = p.cvt_ratio_min          # the newest measured ratio: what the safe command holds
         self.failure = None
         self.safe_entries: list[dict] = []
+        self.deaths: list[dict] = []       # each death the supervisor reported: nodes, ticks seen dead / back
         self.back_seen_at_tick = None      # the supervisor reported the dead node(s) back at this tick
         self.death_pending = None          # tick at which a death was reported, until on_death acts on it
         self.send_lock = threading.Lock()  # commands from the ROS thread, safe commands from the bus thread
@@ -104,9 +106,11 @@ class BridgeNode(GraphNode):
         control = {d for d in dead if d in CONTROL_NODES}
         if self.dead and not control:
             self.back_seen_at_tick = self.last_tick
+            self.deaths[-1]["back_seen_at_tick"] = self.last_tick
             self.get_logger().warning(f"supervisor reports {sorted(self.dead)} back at tick {self.last_tick}")
         if control and not self.dead:
             self.death_pending = self.last_tick
+            self.deaths.append({"nodes": sorted(control), "seen_at_tick": self.last_tick})
             self.get_logger().error(f"supervisor reports {sorted(control)} dead at tick {self.last_tick}")
         self.dead = control
 
@@ -189,12 +193,14 @@ class BridgeNode(GraphNode):
         if doc is None:
             state = "failed" if self.failure else "stopped"
             out = {"state": state, "ticks": self.last_tick + 1, "wall_s": time.monotonic() - t0,
-                   "reason": self.failure, "bus": bus, "safe_entries": self.safe_entries}
+                   "reason": self.failure, "bus": bus, "safe_entries": self.safe_entries,
+                   "deaths": self.deaths}
         else:
             state = "done" if doc["state"] == "done" else "failed"
             out = {"state": state, "ticks": doc["ticks"], "wall_s": doc["wall_s"], "sim_s": doc["sim_s"],
                    "results": doc["results"], "timing": doc["timing"], "reason": doc["reason"], "bus": bus,
-                   "applied_commands": doc.get("applied_commands"), "safe_entries": self.safe_entries}
+                   "applied_commands": doc.get("applied_commands"), "safe_entries": self.safe_entries,
+                   "deaths": self.deaths}
         write_results(self.p.results_file, out)
         self.get_logger().info(outcome_line(state, out["ticks"], out.get("results"), out.get("reason")))
         self.status(state, flush=True, **{k: v for k, v in out.items() if k != "state"})
