@@ -15,8 +15,8 @@ import time
 
 import pytest
 
-from graphkit import (DOMAIN, OVERRIDES, PLANT, SHORT, SHORT_TICKS, PlantGraph, Probe, batch,  # noqa: I100
-                      hostile_messages)
+from graphkit import (DOMAIN, OVERRIDES, PLANT, SHORT, SHORT_60, SHORT_TICKS, PlantGraph, Probe,  # noqa: I100
+                      batch, hostile_messages)
 
 from flywheel_hybrid.params import default_config_files
 from flywheel_hybrid.ros import contract
@@ -33,6 +33,17 @@ def short_cycle(tmp_path):
     path = tmp_path / "short.csv"
     path.write_text(SHORT)
     return str(path)
+
+
+@pytest.fixture
+def long_cycle(tmp_path):
+    """For a fault at a random tick of a lockstep run: still running when it comes (``SHORT_60``)."""
+    path = tmp_path / "long.csv"
+    path.write_text(SHORT_60)
+    return str(path)
+
+
+LONG_TICKS = 6000
 
 
 def _read_mcap(path, topic):
@@ -239,7 +250,7 @@ def _in_background(fn, domain):
 
 
 @pytest.mark.parametrize("plant,k", [("sim", 6), ("bus", 18)])
-def test_lockstep_death_without_respawn_fails_fast_and_safe(short_cycle, tmp_path, plant, k):
+def test_lockstep_death_without_respawn_fails_fast_and_safe(long_cycle, tmp_path, plant, k):
     rec = tmp_path / "rec"
     # a lockstep timeout far longer than the run: the death must be seen by the supervisor
     over = dict(OVERRIDES, lockstep_timeout_s=600.0)
@@ -249,14 +260,14 @@ def test_lockstep_death_without_respawn_fails_fast_and_safe(short_cycle, tmp_pat
         result["killed_at"] = _kill_at_random_tick(probe, graph, "steering_management", random.Random(k))
 
     try:
-        g = run_graph("hybrid", short_cycle, False, default_config_files(), over, str(rec), DOMAIN + k, 240.0,
+        g = run_graph("hybrid", long_cycle, False, default_config_files(), over, str(rec), DOMAIN + k, 240.0,
                       on_start=_in_background(kill, DOMAIN + k), plant=plant)
     finally:
         shm_clean()
     assert g["outcome"] == "failed" and g["exit_code"] == 3, g
     assert "steering_management" in g["reason"] and "died" in g["reason"], g["reason"]
     doc = g["plant"]
-    assert result["killed_at"] - 5 <= doc["ticks"] < SHORT_TICKS
+    assert result["killed_at"] - 5 <= doc["ticks"] < LONG_TICKS
     entry = doc["safe_entries"][0]
     assert entry["tick"] - entry["death_seen_at_tick"] <= 3
     codes = {n["name"]: n["exit_code"] for n in g["nodes"]}
@@ -356,10 +367,11 @@ def test_realtime_death_goes_safe_within_3_ticks_and_recovers_with_respawn(short
     assert cmds, "nothing recorded"
 
 
-def test_forged_and_malformed_health_cannot_end_or_crash_the_run(short_cycle, tmp_path):
+def test_forged_and_malformed_health_cannot_end_or_crash_the_run(long_cycle, tmp_path):
     """A participant claims to be the plant ('done'), sends a broken supervisor report and junk
     values: the launcher and the nodes ignore them; the run completes equal to batch."""
     rec = tmp_path / "rec"
+    forged = {}
 
     def forge(probe, graph):
         probe.spin_until(lambda: probe.tick >= 200, 180.0)
@@ -368,16 +380,18 @@ def test_forged_and_malformed_health_cannot_end_or_crash_the_run(short_cycle, tm
             probe.forge_status(contract.SUPERVISOR, "running", dead='["steering_management"]', respawn="true")
             probe.forge_status("driver", None, refused="{not json")
             probe.spin_until(lambda: False, 0.05)
+        forged["plant_running_after"] = graph.procs["plant_simulator"].poll() is None
 
-    g = run_graph("hybrid", short_cycle, False, default_config_files(), OVERRIDES, str(rec), DOMAIN + 12, 240.0,
+    g = run_graph("hybrid", long_cycle, False, default_config_files(), OVERRIDES, str(rec), DOMAIN + 12, 240.0,
                   on_start=_in_background(forge, DOMAIN + 12))
+    assert forged == {"plant_running_after": True}, "the forgeries did not all come during the run"
     assert g["outcome"] == "done", g["reason"]
-    assert g["plant"]["ticks"] == SHORT_TICKS
-    assert g["plant"]["results"]["fuel_g"] == batch("hybrid", short_cycle)["fuel_g"]
+    assert g["plant"]["ticks"] == LONG_TICKS
+    assert g["plant"]["results"]["fuel_g"] == batch("hybrid", long_cycle)["fuel_g"]
     assert g["plant"]["applied_commands"]["safe"] == 0
 
 
-def test_dead_recorder_leaves_the_run_going_degraded(short_cycle, tmp_path):
+def test_dead_recorder_leaves_the_run_going_degraded(long_cycle, tmp_path):
     """SIGKILL of the recorder mid-run: the control run completes equal to batch, says it is
     degraded, and the killed recording is still readable after recovery."""
     rec = tmp_path / "rec"
@@ -386,15 +400,15 @@ def test_dead_recorder_leaves_the_run_going_degraded(short_cycle, tmp_path):
         _kill_at_random_tick(probe, graph, "recorder", random.Random(19), 300, 1200)
 
     try:
-        g = run_graph("hybrid", short_cycle, False, default_config_files(), OVERRIDES, str(rec), DOMAIN + 19, 240.0,
+        g = run_graph("hybrid", long_cycle, False, default_config_files(), OVERRIDES, str(rec), DOMAIN + 19, 240.0,
                       on_start=_in_background(kill, DOMAIN + 19))
     finally:
         shm_clean()
     assert g["outcome"] == "done" and g["exit_code"] == 0, g["reason"]
     assert g["degraded"] and "recorder" in g["degraded"][0], g["degraded"]
-    assert g["plant"]["results"]["fuel_g"] == batch("hybrid", short_cycle)["fuel_g"]
+    assert g["plant"]["results"]["fuel_g"] == batch("hybrid", long_cycle)["fuel_g"]
     from flywheel_hybrid.ros.mcap_recover import recover_recording
-    reports = recover_recording(str(rec / "hybrid_short"))
+    reports = recover_recording(str(rec / "hybrid_long"))
     assert reports and reports[0].messages > 0, reports
 
 
