@@ -50,7 +50,6 @@ class Supervisor:
         from rclpy.node import Node
 
         from flywheel_hybrid.ros.nodes.common import Senders, diagnostics_qos
-        from flywheel_hybrid.ros.nodes.senders import HeldForSender
         from flywheel_hybrid.ros.dds_profile import use_shipped_profile
 
         from rclpy.signals import SignalHandlerOptions
@@ -64,19 +63,18 @@ class Supervisor:
         self.senders = Senders(self.node)
         self.health: dict[str, dict] = {}     # node -> its last validated values
         self.seen: dict[str, dict] = {}       # node -> state -> values (every state it reported)
-        # a restarted node's first words can come before the graph names their writer (its node name
-        # reaches us by discovery, possibly later than its data): held until it does, not dropped
-        self.held = HeldForSender(self.senders, self._on_diag)
-        self.sub = self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, self.held,
+        self.sub = self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, self._on_diag,
                                                  diagnostics_qos())
-        self.held.sub = self.sub
         self.wakeup = self.node.create_guard_condition(lambda: None)   # ends a wait: a process exited
         self.ex = SingleThreadedExecutor(context=self.ctx)
         self.ex.add_node(self.node)
 
-    def _on_diag(self, msg, info, sender: str | None) -> None:
+    def _on_diag(self, msg, info) -> None:
         from flywheel_hybrid.ros.nodes.common import node_of_status, status_values
 
+        # judged at once, as in the nodes: a flood from a writer the graph never names cannot delay
+        # the statuses behind it (a restarted node's first one may go unnamed; its next comes within 1 s)
+        sender = self.senders.name_of(self.sub, info)
         for st in msg.status:
             node = node_of_status(st)
             if node is None or node != sender or node == contract.SUPERVISOR:
@@ -108,12 +106,10 @@ class Supervisor:
 
     def spin(self, timeout_s: float) -> None:
         self.ex.spin_once(timeout_sec=timeout_s)
-        self.held.flush()
 
     def close(self) -> None:
         import rclpy
 
-        self.held.flush(final=True)
         self.ex.shutdown()
         self.node.destroy_node()
         rclpy.shutdown(context=self.ctx)
@@ -236,7 +232,6 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
         while time.monotonic() < t_end and any(sup.health.get(n, {}).get("state") != "stopped"
                                                for n in graph.procs):
             sup.spin(0.02)
-        sup.held.flush(final=True)
         note_back(time.monotonic() - t_start, late=True)
         sup.close()
     plant_doc = _read_json(results_file) or {}
