@@ -100,6 +100,10 @@ def test_lockstep_exchange_over_the_bus(tmp_path):
     assert bus["dropped_crc"] == bus["dropped_counter"] == bus["dropped_stale"] == 0
     assert bus["ecu"]["sets"] == 400 and bus["ecu"]["frames_tx"] == 400 * 5 and bus["ecu"]["dropped_counter"] == 0
     assert bus["max_frame_age_ms"] > 0.0 and bus["ecu"]["max_frame_age_ms"] > 0.0
+    # udp_multicast: each end gets its own frames back and drops them as a CAN controller would
+    # (counted), and nothing else on the run's group was junk
+    assert bus["echoes"] > 0 and bus["ecu"]["echoes"] > 0, bus
+    assert bus["undecodable"] == bus["ecu"]["undecodable"] == 0, bus
     # the bus log beside the recording holds every frame
     log = run.rec / "direct_drive_bus.asc"
     frames = buslog.read(str(log))

@@ -124,7 +124,7 @@ class EcuSim:
                           "last_command_tick": self.last_command_tick, "safe_events": self.safe_events,
                           "realtime": self.realtime},
                "applied_commands": {"fresh": self.fresh_ticks, "late": self.late_ticks, "safe": self.safe_ticks},
-               "bus": link.stats.as_dict()}
+               "bus": link.counters()}
         link.send_results(doc)
         return doc
 

@@ -53,6 +53,11 @@ class Link:
         self.last_error = None
         self._isotp = isotp.Reassembler()
 
+    def counters(self) -> dict:
+        """This end's ``bus`` block: the E2E receiver's counters and the port's (``echoes``: own
+        frames dropped on receipt, ``undecodable``: datagrams on the group that are no frame)."""
+        return dict(self.stats.as_dict(), echoes=self.port.echoes, undecodable=self.port.undecodable)
+
     def send(self, tick: int, sig) -> list[tuple[int, bytes]]:
         """Send ``sig``'s frames for ``tick``; returns them."""
         frames = self.tx.encode(tick, sig)

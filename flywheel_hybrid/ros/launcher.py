@@ -72,8 +72,6 @@ class Supervisor:
     def _on_diag(self, msg, info) -> None:
         from flywheel_hybrid.ros.nodes.common import node_of_status, status_values
 
-        # judged at once, as in the nodes: a flood from a writer the graph never names cannot delay
-        # the statuses behind it (a restarted node's first one may go unnamed; its next comes within 1 s)
         sender = self.senders.name_of(self.sub, info)
         for st in msg.status:
             node = node_of_status(st)
@@ -162,19 +160,14 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
     previous = {}
 
     def note_back(now: float, late: bool = False) -> bool:
-        """Restarted nodes that have reported ready since: events, and no longer dead.  ``late``:
-        seen only in the words collected after the run ended (the run finished before they came)."""
-        found = False
-        for name, pid in list(restarted.items()):
-            if sup.back(name, pid):
-                del restarted[name]
-                dead.pop(name, None)
-                found = True
-                events.append({"t_s": round(now, 3), "node": name, "pid": pid, "back": True,
-                               **({"seen_after_the_run": True} if late else {})})
-                log(f"[{driveline}] {name} is back (pid {pid}) at {now:.2f} s{' (seen after the run)' if late else ''}")
-        return found
-
+        """Restarted nodes seen ready since (``late``: only in the words collected after the run)."""
+        back = [(name, pid) for name, pid in restarted.items() if sup.back(name, pid)]
+        for name, pid in back:
+            del restarted[name]
+            dead.pop(name, None)
+            events.append({"t_s": round(now, 3), "node": name, "pid": pid, "back": True, "after_the_run": late})
+            log(f"[{driveline}] {name} is back (pid {pid}) at {now:.2f} s{' (seen after the run)' if late else ''}")
+        return bool(back)
     if threading.current_thread() is threading.main_thread():       # signals reach the main thread only
         previous = {s: signal.signal(s, lambda signum, frame: interrupted.append(signum))
                     for s in (signal.SIGINT, signal.SIGTERM)}

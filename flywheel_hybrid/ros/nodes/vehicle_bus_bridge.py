@@ -150,7 +150,7 @@ class BridgeNode(GraphNode):
                 if self.ecu_lost:
                     self.ecu_lost = False
                     self.get_logger().warning(f"ECU back at tick {k}")
-                    self.status("running", recovered_at_tick=k, bus=link.stats.as_dict())
+                    self.status("running", recovered_at_tick=k, bus=link.counters())
                 self.last_tick = k
                 self.ratio = m.cvt_ratio
                 wait_command = p.lockstep or k == 0        # the next set follows the graph's command
@@ -166,7 +166,7 @@ class BridgeNode(GraphNode):
                     self.deadline = None
                     rx.expect(None, None)
                     self.get_logger().error(f"ECU lost after tick {self.last_tick}: no measurement published")
-                    self.status("ecu_lost", since_tick=self.last_tick, bus=link.stats.as_dict())
+                    self.status("ecu_lost", since_tick=self.last_tick, bus=link.counters())
                 else:
                     if not p.lockstep:       # real time: the ECU's clock moved on by a cycle
                         rx.expect(rx.expected + 1, rx.due_s + self.dt)
@@ -189,7 +189,7 @@ class BridgeNode(GraphNode):
         self.stop_requested = True           # ends the bus thread
         thread.join(5.0)
         doc = self.link.results
-        bus = dict(self.link.stats.as_dict(), ecu=(doc or {}).get("bus"))
+        bus = dict(self.link.counters(), ecu=(doc or {}).get("bus"))
         if doc is None:
             state = "failed" if self.failure else "stopped"
             out = {"state": state, "ticks": self.last_tick + 1, "wall_s": time.monotonic() - t0,
