@@ -39,6 +39,7 @@ SHORT_TICKS = 2200
 # the sim's lockstep respawn cycle: SHORT twice and more, so the run is still going when a victim
 # dies at its random tick (a fast host steps SHORT in 2.4 s, and the killer's view of the tick lags)
 SHORT_60 = SHORT.rstrip("\n") + "\n26,4.2\n29,4.2\n33,8\n36,8\n39,0\n42,0\n46,4.2\n49,8\n56,0\n60,0\n"
+SHORT_60_TICKS = 6000
 SHORT_13 = "t_s,v_mps\n0,0\n2,0\n6,4.2\n9,4.2\n13,0\n"     # 1300 ticks
 OVERRIDES = {"flywheel_initial_speed_rad_s": 420.0}       # the engine starts within the run
 # every graph test has its own ROS domain: DOMAIN + k; FLYWHEEL_TEST_DOMAIN_BASE moves the whole block.

@@ -15,8 +15,8 @@ import time
 
 import pytest
 
-from graphkit import (DOMAIN, OVERRIDES, PLANT, SHORT, SHORT_60, SHORT_TICKS, PlantGraph, Probe,  # noqa: I100
-                      batch, hostile_messages)
+from graphkit import (DOMAIN, OVERRIDES, PLANT, SHORT, SHORT_60, SHORT_60_TICKS, SHORT_TICKS,  # noqa: I100
+                      PlantGraph, Probe, batch, hostile_messages)
 
 from flywheel_hybrid.params import default_config_files
 from flywheel_hybrid.ros import contract
@@ -41,9 +41,6 @@ def long_cycle(tmp_path):
     path = tmp_path / "long.csv"
     path.write_text(SHORT_60)
     return str(path)
-
-
-LONG_TICKS = 6000
 
 
 def _read_mcap(path, topic):
@@ -267,7 +264,7 @@ def test_lockstep_death_without_respawn_fails_fast_and_safe(long_cycle, tmp_path
     assert g["outcome"] == "failed" and g["exit_code"] == 3, g
     assert "steering_management" in g["reason"] and "died" in g["reason"], g["reason"]
     doc = g["plant"]
-    assert result["killed_at"] - 5 <= doc["ticks"] < LONG_TICKS
+    assert result["killed_at"] - 5 <= doc["ticks"] < SHORT_60_TICKS
     entry = doc["safe_entries"][0]
     assert entry["tick"] - entry["death_seen_at_tick"] <= 3
     codes = {n["name"]: n["exit_code"] for n in g["nodes"]}
@@ -386,7 +383,7 @@ def test_forged_and_malformed_health_cannot_end_or_crash_the_run(long_cycle, tmp
                   on_start=_in_background(forge, DOMAIN + 12))
     assert forged == {"plant_running_after": True}, "the forgeries did not all come during the run"
     assert g["outcome"] == "done", g["reason"]
-    assert g["plant"]["ticks"] == LONG_TICKS
+    assert g["plant"]["ticks"] == SHORT_60_TICKS
     assert g["plant"]["results"]["fuel_g"] == batch("hybrid", long_cycle)["fuel_g"]
     assert g["plant"]["applied_commands"]["safe"] == 0
 

@@ -57,8 +57,6 @@ class PlantNode(GraphNode):
         self.cmd = None                  # (tick, ActuatorCommand) newest valid command for this tick window
         self.timeout_ticks = max(1, int(round(self.p.heartbeat_timeout_s / self.dt)))
         self.contract_sub(contract.ACTUATOR_COMMAND, self.on_command, self.check_ratio)
-        self.death_seen_at_tick = None
-        self.back_seen_at_tick = None
         self.deaths: list[dict] = []     # each death the supervisor reported: nodes, ticks seen dead / back
         self.applied = {"fresh": 0, "late": 0, "safe": 0}
         self.safe_entries: list[dict] = []
@@ -79,12 +77,10 @@ class PlantNode(GraphNode):
 
     def on_dead(self, dead: set) -> None:
         if dead and not self.dead:
-            self.death_seen_at_tick = self.k
             self.deaths.append({"nodes": sorted(dead), "seen_at_tick": self.k})
             self.in_safe = False          # a death opens its own safe entry, even within a stall's
             self.get_logger().error(f"supervisor reports {sorted(dead)} dead at tick {self.k}")
         elif self.dead and not dead:
-            self.back_seen_at_tick = self.k
             self.deaths[-1]["back_seen_at_tick"] = self.k
             self.get_logger().warning(f"supervisor reports {sorted(self.dead)} back at tick {self.k}")
         self.dead = {d for d in dead if d in CONTROL_NODES}
@@ -175,7 +171,8 @@ class PlantNode(GraphNode):
     def _note_safe(self, k, reason) -> None:
         if not self.in_safe:
             self.in_safe = True
-            entry = {"tick": k, "reason": reason, "death_seen_at_tick": self.death_seen_at_tick}
+            last = self.deaths[-1] if self.deaths else {}
+            entry = {"tick": k, "reason": reason, "death_seen_at_tick": last.get("seen_at_tick")}
             if len(self.safe_entries) < 500 or self.dead:
                 self.safe_entries.append(entry)
             self.get_logger().error(f"safe state from tick {k}: {reason}")
@@ -185,7 +182,8 @@ class PlantNode(GraphNode):
         if self.in_safe:
             self.in_safe = False
             if self.safe_entries:
-                self.safe_entries[-1].update(left_at_tick=k, back_seen_at_tick=self.back_seen_at_tick)
+                back = self.deaths[-1].get("back_seen_at_tick") if self.deaths else None
+                self.safe_entries[-1].update(left_at_tick=k, back_seen_at_tick=back)
             self.get_logger().warning(f"fresh commands again at tick {k}: leaving the safe state")
             self.status("running", left_safe_at_tick=k)
 

@@ -70,7 +70,6 @@ class BridgeNode(GraphNode):
         self.failure = None
         self.safe_entries: list[dict] = []
         self.deaths: list[dict] = []       # each death the supervisor reported: nodes, ticks seen dead / back
-        self.back_seen_at_tick = None      # the supervisor reported the dead node(s) back at this tick
         self.death_pending = None          # tick at which a death was reported, until on_death acts on it
         self.send_lock = threading.Lock()  # commands from the ROS thread, safe commands from the bus thread
         self.ecu_lost = False
@@ -93,8 +92,9 @@ class BridgeNode(GraphNode):
             self.link.rx.mark_due(now)
             self.deadline = now + (self.period if self.p.lockstep else self.dt + self.p.bus_max_frame_age_s)
         entry = self.safe_entries[-1] if self.safe_entries else None
-        if entry is not None and "left_at_tick" not in entry and self.back_seen_at_tick is not None:
-            entry.update(left_at_tick=tick, back_seen_at_tick=self.back_seen_at_tick)
+        back = self.deaths[-1].get("back_seen_at_tick") if self.deaths else None    # of the newest death
+        if entry is not None and "left_at_tick" not in entry and back is not None:
+            entry.update(left_at_tick=tick, back_seen_at_tick=back)
             self.get_logger().warning(f"fresh commands again at tick {tick}: leaving the safe state")
         with self.send_lock:
             self.link.send(tick, cmd)
@@ -105,7 +105,6 @@ class BridgeNode(GraphNode):
         loop (:meth:`on_death`), once the whole report (with its respawn policy) is read."""
         control = {d for d in dead if d in CONTROL_NODES}
         if self.dead and not control:
-            self.back_seen_at_tick = self.last_tick
             self.deaths[-1]["back_seen_at_tick"] = self.last_tick
             self.get_logger().warning(f"supervisor reports {sorted(self.dead)} back at tick {self.last_tick}")
         if control and not self.dead:
@@ -121,7 +120,6 @@ class BridgeNode(GraphNode):
         if not self.dead:
             return
         if not (self.p.lockstep and self.respawn):
-            self.back_seen_at_tick = None
             self.send_safe(max(self.last_tick, 0))
             self.safe_entries.append({"tick": self.last_tick, "reason": f"node(s) {sorted(self.dead)} dead",
                                       "death_seen_at_tick": seen})
