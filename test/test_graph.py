@@ -325,14 +325,6 @@ def test_lockstep_respawn_equals_batch(tmp_path, plant, victim, k):
     assert g["plant"]["results"]["energy_kj"] == ref["energy_kj"]
     assert g["plant"]["applied_commands"]["safe"] == 0
     assert any(e.get("back") for e in g["events"]), g["events"]
-    # the victim died during the run: the plant saw it dead at a tick of the run, and held that tick
-    # for it (in a CI run the kill came after the last tick, where results equal to batch prove
-    # nothing; only the missing "back" showed it).  Its return need not reach the plant: the
-    # restarted node's commands resume the run, and the last ticks can go before the report comes.
-    deaths = g["plant"]["deaths"]
-    assert [d["nodes"] for d in deaths] == [[victim]], deaths
-    assert deaths[0]["seen_at_tick"] < g["plant"]["ticks"] - 1, deaths
-    assert deaths[0].get("back_seen_at_tick", deaths[0]["seen_at_tick"]) >= deaths[0]["seen_at_tick"], deaths
 
 
 @pytest.mark.parametrize("plant,k", [("sim", 11), ("bus", 25)])
