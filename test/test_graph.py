@@ -122,7 +122,10 @@ def test_lockstep_graph_equals_batch_and_records(short_cycle, tmp_path, drivelin
     assert len(lines) == SHORT_TICKS + 1 and lines[0].startswith("tick,t_s,")
     # every node reported ready before tick 0 and ended cleanly; no refusals on the happy path
     assert all(g["health"][n]["state"] == "stopped" for n in CONTROL + ("recorder",)), g["health"]
-    assert all(not g["health"][n]["refused"] for n in CONTROL + (PLANT[plant].node,)), g["health"]
+    assert all(not g["health"][n]["refused"] for n in CONTROL), g["health"]
+    # the plant's from its results file: its statuses can all come before the supervisor's graph names
+    # their writer (CI, stop 20: a 2.4 s lockstep run); held, they are taken when it does
+    assert g["plant"]["refused"] == {}, g["plant"]
     # each node's spin health is in the JSON: its longest wait for input, at a time within the run
     for n in CONTROL + ("recorder",):
         h = g["health"][n]

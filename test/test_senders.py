@@ -19,6 +19,10 @@ class NameTable:
         self.names = {}
         self.fresh_calls = 0
 
+    @staticmethod
+    def writer(info):
+        return info["gid"]
+
     def name_of(self, sub, info, fresh=False):
         self.fresh_calls += fresh
         return self.names.get(info["gid"])
@@ -114,3 +118,48 @@ def test_the_final_flush_asks_the_graph_afresh_and_hands_on_everything():
     hold.flush(final=True)
     assert got == [(b"m0", "pedal_translation"), (b"m1", None)] and not hold.held
     assert table.fresh_calls == 2
+
+
+def _per_writer():
+    from flywheel_hybrid.ros.nodes.senders import HeldPerWriter
+    table, got = NameTable(), []
+    hold = HeldPerWriter(table, lambda msg, info, name: got.append((msg, name)))
+    return hold, table, got
+
+
+def test_per_writer_a_named_writer_is_taken_at_once_beside_an_unnamed_one():
+    """The supervisor's hold: a writer the graph cannot name yet delays nobody else's statuses."""
+    hold, table, got = _per_writer()
+    table.names[b"b"] = "driver"
+    hold("s0", {"gid": b"a"})
+    hold("s1", {"gid": b"b"})
+    assert got == [("s1", "driver")] and hold.held_count() == 1
+
+
+def test_per_writer_keeps_each_writers_order_until_it_is_named():
+    """CI (stop 20): every status of a fast plant came before the graph named its writer and was
+    dropped; held, they are all taken, in order, once the name is known."""
+    hold, table, got = _per_writer()
+    for k in range(3):
+        hold(f"s{k}", {"gid": b"a"})
+    hold.flush()
+    assert got == [] and hold.held_count() == 3
+    table.names[b"a"] = "plant_simulator"
+    hold("s3", {"gid": b"a"})                   # named now, but behind its own held ones
+    assert got == [(f"s{k}", "plant_simulator") for k in range(4)] and hold.held_count() == 0
+
+
+def test_per_writer_never_hands_on_unnamed_and_bounds_the_hold(monkeypatch):
+    monkeypatch.setattr(senders, "HOLD_PER_WRITER", 3)
+    monkeypatch.setattr(senders, "HOLD_WRITERS", 2)
+    hold, table, got = _per_writer()
+    for k in range(5):
+        hold(f"f{k}", {"gid": b"flood"})        # its oldest two go
+    hold("x", {"gid": b"other"})
+    hold("y", {"gid": b"third"})                # a third unnamed writer: dropped
+    hold.flush(final=True)
+    assert got == [] and table.fresh_calls == 2
+    assert hold.held_count() == 4 and hold.dropped == 3
+    table.names[b"flood"] = "driver"
+    hold.flush()
+    assert got == [("f2", "driver"), ("f3", "driver"), ("f4", "driver")]

@@ -3,11 +3,12 @@
 :class:`Graph` starts every node as its own OS process (``python -m
 flywheel_hybrid.ros.nodes.<name> --ros-args --params-file ...``, the same parameter files
 the batch runner reads), restarts one on request, and ends exactly the PIDs it started.
-:class:`Supervisor` is the launcher's ROS node ``graph_supervisor``: it polls the processes
-every few milliseconds, reports a dead control node on ``/diagnostics`` at once (the plant
-goes safe from its next tick) and, with ``respawn``, restarts it; a restarted node counts as
-back once it reports ``ready`` again.  It reads the nodes' health from ``/diagnostics`` only
-from the node that a status names (a forged or malformed status is ignored, never fatal).
+The launcher polls the processes every few milliseconds; its ROS node ``graph_supervisor``
+(:class:`~flywheel_hybrid.ros.supervisor.Supervisor`) reports a dead control node on
+``/diagnostics`` at once (the plant goes safe from its next tick) and, with ``respawn``, the
+launcher restarts it; a restarted node counts as back once it reports ``ready`` again.  The
+supervisor reads the nodes' health from ``/diagnostics`` only from the node that a status
+names (a forged or malformed status is ignored, never fatal).
 
 Every process gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (DDS stays on loopback).
 

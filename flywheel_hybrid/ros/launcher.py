@@ -3,7 +3,7 @@
 For each driveline: pick a ROS domain, start driver, pedal_translation,
 steering_management, component_controllers, recorder and plant_simulator as separate
 processes (:class:`flywheel_hybrid.ros.graph.Graph`), supervise them
-(:class:`Supervisor`: a dead control node is reported on ``/diagnostics`` within
+(:class:`~flywheel_hybrid.ros.supervisor.Supervisor`: a dead control node is reported on ``/diagnostics`` within
 milliseconds, and restarted with ``--respawn``; a dead recorder leaves the run going,
 degraded), wait for the plant's own exit (0 = done, 3 = failed: its results document is
 read from the file it writes, never from a DDS message), end every other process with
@@ -26,11 +26,11 @@ import time
 from flywheel_hybrid.bus.transport import run_channel
 from flywheel_hybrid.model.cycles import load_cycle
 from flywheel_hybrid.params import default_config_files, drivelines, load_from_args, load_params, parse_override
-from flywheel_hybrid.ros import contract
 from flywheel_hybrid.ros.graph import (CONTROL_NODES, ECU, NODES, PLANTS, ExitWatch, Graph,
                                        shm_clean, shm_orphans, shm_segments)
 from flywheel_hybrid.ros.recording import recording_stem
 from flywheel_hybrid.ros.spinner import SPIN_HEALTH_KEYS
+from flywheel_hybrid.ros.supervisor import Supervisor
 from flywheel_hybrid.studies import report
 
 EXIT_CODES = {"done": 0, "parameter error": 2, "failed": 3, "crashed": 4, "timeout": 5, "stopped": 130}
@@ -38,79 +38,6 @@ MAX_RESPAWNS = 3            # per node and run: a node that keeps dying is not r
 POLL_S = 0.002              # how often the supervisor looks at its processes where it cannot wait for their exits
 WAIT_S = 0.05               # its longest wait otherwise: a process exit (ExitWatch) or a health message ends it
 REPORT_PERIOD_S = 0.5       # the supervisor repeats its report of dead / gone / degraded nodes this often
-
-
-class Supervisor:
-    """The launcher's ROS node: process deaths and returns on ``/diagnostics``, nodes' health in."""
-
-    def __init__(self, domain_id: int, namespace: str = ""):
-        import rclpy
-        from diagnostic_msgs.msg import DiagnosticArray
-        from rclpy.executors import SingleThreadedExecutor
-        from rclpy.node import Node
-
-        from flywheel_hybrid.ros.nodes.common import Senders, diagnostics_qos
-        from flywheel_hybrid.ros.dds_profile import use_shipped_profile
-
-        from rclpy.signals import SignalHandlerOptions
-
-        use_shipped_profile()          # the nodes' Fast DDS profile here too (config/fastdds.xml)
-        self.ctx = rclpy.Context()
-        # Ctrl-C is the launcher's own (it ends the graph), not rclpy's
-        rclpy.init(context=self.ctx, domain_id=domain_id, signal_handler_options=SignalHandlerOptions.NO)
-        self.node = Node(contract.SUPERVISOR, namespace=namespace or None, context=self.ctx)
-        self.pub = self.node.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name, diagnostics_qos())
-        self.senders = Senders(self.node)
-        self.health: dict[str, dict] = {}     # node -> its last validated values
-        self.seen: dict[str, dict] = {}       # node -> state -> values (every state it reported)
-        self.sub = self.node.create_subscription(DiagnosticArray, contract.DIAGNOSTICS.name, self._on_diag,
-                                                 diagnostics_qos())
-        self.wakeup = self.node.create_guard_condition(lambda: None)   # ends a wait: a process exited
-        self.ex = SingleThreadedExecutor(context=self.ctx)
-        self.ex.add_node(self.node)
-
-    def _on_diag(self, msg, info) -> None:
-        from flywheel_hybrid.ros.nodes.common import node_of_status, status_values
-
-        sender = self.senders.name_of(self.sub, info)
-        for st in msg.status:
-            node = node_of_status(st)
-            if node is None or node != sender or node == contract.SUPERVISOR:
-                continue
-            values = status_values(st)
-            state = values.get("state")
-            if isinstance(state, str):
-                self.health[node] = values
-                self.seen.setdefault(node, {})[state] = values
-
-    def report(self, dead: list[str], gone: list[str], respawn: bool, respawns: dict, degraded: list[str]) -> None:
-        """Publish the graph's state: dead control nodes (the plant goes safe), respawn policy."""
-        from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-
-        level = DiagnosticStatus.ERROR if dead else (DiagnosticStatus.WARN if degraded else DiagnosticStatus.OK)
-        st = DiagnosticStatus(level=level, name=f"{contract.DIAGNOSTICS_PREFIX}/{contract.SUPERVISOR}",
-                              hardware_id=contract.DIAGNOSTICS_PREFIX,
-                              message=f"dead: {dead}" if dead else ("degraded" if degraded else "all alive"))
-        values = {"state": "running", "dead": dead, "gone": gone, "respawn": respawn, "respawns": respawns,
-                  "degraded": degraded}
-        st.values = [KeyValue(key=k, value=json.dumps(v)) for k, v in values.items()]
-        arr = DiagnosticArray(status=[st])
-        arr.header.stamp = self.node.get_clock().now().to_msg()
-        self.pub.publish(arr)
-
-    def back(self, name: str, pid: int) -> bool:
-        """Has the restarted ``name`` (process ``pid``) reported ready (or running since)?"""
-        return any((self.seen.get(name) or {}).get(state, {}).get("pid") == pid for state in ("ready", "running"))
-
-    def spin(self, timeout_s: float) -> None:
-        self.ex.spin_once(timeout_sec=timeout_s)
-
-    def close(self) -> None:
-        import rclpy
-
-        self.ex.shutdown()
-        self.node.destroy_node()
-        rclpy.shutdown(context=self.ctx)
 
 
 def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list[str], overrides: dict,
@@ -226,6 +153,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
                                                for n in graph.procs):
             sup.spin(0.02)
         note_back(time.monotonic() - t_start, late=True)
+        unnamed = sup.unnamed()
         sup.close()
     plant_doc = _read_json(results_file) or {}
     if outcome == "crashed" and reason is None:
@@ -255,6 +183,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
            "shm_segments_other": len(shm_segments() - graph.shm_own), "teardown_cut": cut,
            "killed_at_stop": graph.killed,
            "failed_at_stop": graph.failed_at_stop, "stop_deferred_s": graph.stop_deferred, "recording": recording,
+           "health_unnamed": unnamed,
            "health": {n: {"state": h.get("state"), "refused": h.get("refused"),
                           **{k: h.get(k) for k in SPIN_HEALTH_KEYS if k in h}} for n, h in sup.health.items()}}
     if outcome != "done":

@@ -203,10 +203,10 @@ class PlantNode(GraphNode):
                       "realtime": self._health_extra.get("realtime")}
         doc = {"state": state, "ticks": ticks, "wall_s": wall, "sim_s": ticks * self.dt, "results": res,
                "timing": timing, "reason": reason, "applied_commands": self.applied,
-               "safe_entries": self.safe_entries, "deaths": self.deaths}
+               "safe_entries": self.safe_entries, "deaths": self.deaths, "refused": dict(self.refused)}
         write_results(self.p.results_file, doc)
         self.get_logger().info(outcome_line(state, ticks, res, reason))
-        self.status(state, flush=True, **{k: v for k, v in doc.items() if k != "state"})
+        self.status(state, flush=True, **{k: v for k, v in doc.items() if k not in ("state", "refused")})
         return 0 if state == "done" else 3
 
 

@@ -11,6 +11,8 @@ REFRESH_MIN_S = 0.1            # the writers' node names are re-read from the gr
 # earliest) is delivered unnamed
 SENDER_RESOLVE_S = 1.0
 PENDING_MAX = 1000             # messages held per subscription while their writers' names are unknown
+HOLD_PER_WRITER = 50           # HeldPerWriter: messages held per unnamed writer (beyond, its oldest is dropped)
+HOLD_WRITERS = 64              # HeldPerWriter: unnamed writers held at once (beyond, a new one's are dropped)
 
 
 class Senders:
@@ -25,6 +27,11 @@ class Senders:
         self.node = node
         # per subscription (the object, not its topic name: reading that is a call into rclpy)
         self.by_sub: dict[object, tuple[dict[bytes, str], float, int]] = {}
+
+    @staticmethod
+    def writer(info: dict) -> bytes:
+        """The DDS writer (its gid) of the message with ``info``."""
+        return _gid(info)
 
     def name_of(self, sub, info: dict, fresh: bool = False) -> str | None:
         """Node name of the writer of the message with ``info`` on ``sub``, or None if unknown
@@ -99,6 +106,58 @@ class HeldForSender:
                 return True
             self.settled_at = time.monotonic()
         return time.monotonic() - max(t_in, self.settled_at) < SENDER_RESOLVE_S
+
+
+class HeldPerWriter:
+    """A subscription's callback for a reader that judges each writer on its own (the launcher's
+    supervisor: each node's statuses): a message whose writer the graph cannot name yet is held
+    with that writer's others, in their order, until the graph names it.
+
+    Unlike :class:`HeldForSender` nothing waits behind another writer's message, so an unnamed
+    flood delays nobody else; and nothing is handed on unnamed: what is never named stays held
+    (``held_count``) or, beyond ``HOLD_PER_WRITER`` per writer or ``HOLD_WRITERS`` writers, is
+    dropped and counted (``dropped``).  ``flush`` (called after each spin) hands on the messages of
+    every writer named since; ``flush(final=True)`` re-reads the graph at once.
+    """
+
+    def __init__(self, senders: Senders, deliver):
+        self.senders = senders
+        self.deliver = deliver          # deliver(msg, info, name)
+        self.sub = None                 # set once the subscription exists
+        self.held: dict[bytes, deque] = {}      # writer gid -> (msg, info), oldest first
+        self.dropped = 0
+
+    def __call__(self, msg, info) -> None:
+        gid = self.senders.writer(info)
+        queue = self.held.get(gid)
+        if queue is None:
+            name = self.senders.name_of(self.sub, info)
+            if name is not None:
+                self.deliver(msg, info, name)
+                return
+            if len(self.held) >= HOLD_WRITERS:
+                self.dropped += 1
+                return
+            queue = self.held[gid] = deque()
+        if len(queue) >= HOLD_PER_WRITER:
+            queue.popleft()
+            self.dropped += 1
+        queue.append((msg, info))
+        self.flush()
+
+    def flush(self, final: bool = False) -> None:
+        """Hand on, in order, the held messages of each writer the graph names now."""
+        for gid in list(self.held):
+            queue = self.held[gid]
+            name = self.senders.name_of(self.sub, queue[0][1], fresh=final)
+            if name is None:
+                continue
+            del self.held[gid]
+            for msg, info in queue:
+                self.deliver(msg, info, name)
+
+    def held_count(self) -> int:
+        return sum(len(q) for q in self.held.values())
 
 
 def _gid(info: dict) -> bytes:

@@ -199,9 +199,10 @@ class BridgeNode(GraphNode):
                    "results": doc["results"], "timing": doc["timing"], "reason": doc["reason"], "bus": bus,
                    "applied_commands": doc.get("applied_commands"), "safe_entries": self.safe_entries,
                    "deaths": self.deaths}
+        out["refused"] = dict(self.refused)
         write_results(self.p.results_file, out)
         self.get_logger().info(outcome_line(state, out["ticks"], out.get("results"), out.get("reason")))
-        self.status(state, flush=True, **{k: v for k, v in out.items() if k != "state"})
+        self.status(state, flush=True, **{k: v for k, v in out.items() if k not in ("state", "refused")})
         return {"done": 0, "stopped": 0}.get(state, 3)
 
     def on_shutdown(self) -> None:
