@@ -6,7 +6,8 @@ import rclpy
 from rclpy.node import Node
 
 from flywheel_hybrid.params import default_config_files
-from flywheel_hybrid.ros.graph import graph_env, node_command, shm_clean
+from flywheel_hybrid.ros.graph import graph_env, node_command
+from flywheel_hybrid.ros.shm import shm_clean
 
 
 @contextlib.contextmanager

@@ -20,7 +20,8 @@ from graphkit import (DOMAIN, OVERRIDES, PLANT, SHORT, SHORT_60, SHORT_60_TICKS,
 
 from flywheel_hybrid.params import default_config_files
 from flywheel_hybrid.ros import contract
-from flywheel_hybrid.ros.graph import graph_env, log_tail, shm_clean
+from flywheel_hybrid.ros.graph import graph_env, log_tail
+from flywheel_hybrid.ros.shm import shm_clean
 from flywheel_hybrid.ros.launcher import run_graph
 from flywheel_hybrid.ros.nodes.lifetime import TEARDOWN_CUT_MARK
 
@@ -312,8 +313,11 @@ def test_lockstep_respawn_equals_batch(tmp_path, plant, victim, k):
     cycle = tmp_path / "respawn.csv"
     cycle.write_text(facts.respawn_cycle)
 
+    killed = {}
+
     def kill(probe, graph):
         _kill_at_random_tick(probe, graph, victim, random.Random(k), *facts.respawn_kill_ticks)
+        killed["at_s"] = time.monotonic()       # the kill came before this (CLOCK_MONOTONIC, host-wide)
 
     try:
         g = run_graph("hybrid", str(cycle), False, default_config_files(),
@@ -328,6 +332,10 @@ def test_lockstep_respawn_equals_batch(tmp_path, plant, victim, k):
     assert g["plant"]["results"]["energy_kj"] == ref["energy_kj"]
     assert g["plant"]["applied_commands"]["safe"] == 0
     assert any(e.get("back") for e in g["events"]), g["events"]
+    # the kill came before the plant published its last measurement, so the old process could not
+    # answer the last tick: the restarted one did (a kill after the run's end gives a run equal to
+    # batch, and a back, too: CI of stop 19).  One clock for every process of the host, no duration.
+    assert killed["at_s"] < g["plant"]["last_measurement_monotonic_s"], (killed, g["plant"]["wall_s"])
 
 
 @pytest.mark.parametrize("plant,k", [("sim", 11), ("bus", 25)])

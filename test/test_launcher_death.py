@@ -15,7 +15,8 @@ import time
 
 from graphkit import DOMAIN, SHORT  # noqa: I100
 
-from flywheel_hybrid.ros.graph import graph_env, shm_clean
+from flywheel_hybrid.ros.graph import graph_env
+from flywheel_hybrid.ros.shm import shm_clean
 
 LAUNCHER = """
 import json, pathlib, sys, time

@@ -12,17 +12,15 @@ names (a forged or malformed status is ignored, never fatal).
 
 Every process gets ``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST`` (DDS stays on loopback).
 
-Shared memory: Fast DDS keeps its transport in ``/dev/shm``.  Only this run's own files
-count: those the run's processes map (read from ``/proc/<pid>/maps`` while they live); one
-of them is left behind when it still exists after the run and no live process maps it (a
-file shared with another program's participants is in use, not leaked).
+Shared memory (:mod:`flywheel_hybrid.ros.shm`): only this run's own files count, those the
+run's processes map while they live; one of them is left behind when it still exists after
+the run and no live process maps it (a file shared with another program's participants is in
+use, not leaked).
 """
 from __future__ import annotations
 
-import glob
 import json
 import os
-import re
 import select
 import signal
 import subprocess
@@ -33,9 +31,9 @@ import time
 from flywheel_hybrid.bus.supervised import parent_env
 from flywheel_hybrid.ros import contract
 from flywheel_hybrid.ros.nodes.lifetime import TEARDOWN_CUT_MARK
+from flywheel_hybrid.ros.shm import own_shm_file, shm_mapped_by, shm_segments
 
 NODES = contract.GRAPH_NODES
-DDS_PORT_BASE, DDS_DOMAIN_GAIN = 7400, 250      # RTPS well-known ports: PB + DG * domain_id + ...
 CONTROL_NODES = ("driver", "pedal_translation", "steering_management", "component_controllers")
 ECU = "vehicle_ecu_sim"          # the bus-side vehicle of ``--plant bus`` (a process, not a ROS node)
 PLANTS = {"sim": ("plant_simulator",), "bus": ("vehicle_bus_bridge", ECU)}
@@ -125,63 +123,6 @@ def ecu_command(param_files: list[str], params: dict) -> list[str]:
     return cmd
 
 
-def shm_segments() -> set[str]:
-    """Fast DDS shared-memory files currently in /dev/shm."""
-    return set(glob.glob("/dev/shm/fastdds_*")) | set(glob.glob("/dev/shm/sem.fastdds_*"))
-
-
-def shm_mapped_by(pids) -> set[str]:
-    """The Fast DDS files in /dev/shm that the processes ``pids`` have mapped now."""
-    out = set()
-    for pid in pids:
-        try:
-            with open(f"/proc/{pid}/maps", encoding="utf-8", errors="replace") as f:
-                for line in f:
-                    i = line.find("/dev/shm/")
-                    if i >= 0 and "fastdds" in line[i:]:
-                        out.add(line[i:].strip().removesuffix(" (deleted)"))
-        except OSError:
-            continue
-    return out
-
-
-def _own_shm_file(path: str, domain_id: int) -> bool:
-    """A participant segment (``fastdds_<guid>``), or a port of ``domain_id``'s port range."""
-    m = re.search(r"fastdds_port(\d+)", path)
-    if m is None:
-        return True
-    lo = DDS_PORT_BASE + DDS_DOMAIN_GAIN * domain_id
-    return lo <= int(m.group(1)) < lo + DDS_DOMAIN_GAIN
-
-
-def shm_orphans(files) -> list[str]:
-    """Those of ``files`` that still exist and that no live process maps (leaked, not in use)."""
-    left = {f for f in files if os.path.exists(f)}
-    if left:
-        pids = [int(d) for d in os.listdir("/proc") if d.isdigit()]
-        left -= shm_mapped_by(pids)
-    return sorted(left)
-
-
-def shm_clean() -> bool:
-    """Remove the Fast DDS shared-memory files whose owner process is gone (``fastdds shm
-    clean``; files of live processes stay) - what a SIGKILLed or watchdog-ended node leaves.
-
-    The ``fastdds`` tool runs on this interpreter (its ``bin/fastdds`` wrapper would take
-    whatever ``python3`` is first on PATH, which may lack the tool's ``psutil``).  A clean that
-    fails says so on stderr and returns False (the leak check then shows what is left); it is
-    never skipped silently, and it never ends a run."""
-    tool = os.path.join(sys.prefix, "tools", "fastdds", "fastdds.py")
-    try:
-        r = subprocess.run([sys.executable, tool, "shm", "clean"], capture_output=True, text=True, timeout=60)
-        out, ok = r.stdout + r.stderr, r.returncode == 0 and "zombie" in r.stdout
-    except (OSError, subprocess.TimeoutExpired) as e:
-        out, ok = str(e), False
-    if not ok:
-        print(f"fastdds shm clean failed: {out.strip()[-500:]}", file=sys.stderr, flush=True)
-    return ok
-
-
 class Graph:
     """The processes of one run; ``stop()`` ends exactly these PIDs."""
 
@@ -221,7 +162,7 @@ class Graph:
         participants' segments and the ports of this run's domain (Fast DDS also maps ports that
         every participant on the machine shares, such as ``fastdds_port7000``: not this run's)."""
         mapped = shm_mapped_by(p.pid for p in self.procs.values() if p.poll() is None)
-        self.shm_own |= {f for f in mapped if _own_shm_file(f, self.domain_id) and f not in self.shm_before}
+        self.shm_own |= {f for f in mapped if own_shm_file(f, self.domain_id) and f not in self.shm_before}
 
     def teardown_cut(self) -> list[str]:
         """Nodes whose teardown hit their watchdog (``nodes.lifetime.TEARDOWN_LIMIT_S``): their

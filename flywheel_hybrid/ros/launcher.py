@@ -26,9 +26,9 @@ import time
 from flywheel_hybrid.bus.transport import run_channel
 from flywheel_hybrid.model.cycles import load_cycle
 from flywheel_hybrid.params import default_config_files, drivelines, load_from_args, load_params, parse_override
-from flywheel_hybrid.ros.graph import (CONTROL_NODES, ECU, NODES, PLANTS, ExitWatch, Graph,
-                                       shm_clean, shm_orphans, shm_segments)
+from flywheel_hybrid.ros.graph import CONTROL_NODES, ECU, NODES, PLANTS, ExitWatch, Graph
 from flywheel_hybrid.ros.recording import recording_stem
+from flywheel_hybrid.ros.shm import shm_clean, shm_drop_unlocked_ports, shm_orphans, shm_segments
 from flywheel_hybrid.ros.spinner import SPIN_HEALTH_KEYS
 from flywheel_hybrid.ros.supervisor import Supervisor
 from flywheel_hybrid.studies import report
@@ -66,6 +66,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
     if plant == "bus":      # the run's own host-local bus (port and group of its domain)
         interface = params.get("bus_interface") or load_params(param_files).bus_interface
         params.setdefault("bus_channel", run_channel(interface, domain_id))
+    stale = {"before": len(shm_drop_unlocked_ports(domain_id))}   # an earlier run's, never adopted by this one
     sup = Supervisor(domain_id, namespace)
     t_start = time.monotonic()
     graph = Graph(domain_id, param_files, params, log_dir, nodes, namespace)
@@ -171,6 +172,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
         # run, mapped by no process).  The clean removes only files no live process owns; what it
         # removed stays counted in shm_segments_at_exit.
         shm_clean()
+    stale["after"] = len(shm_drop_unlocked_ports(domain_id))     # what the clean cannot find (ros/shm.py)
     own_left = shm_orphans(graph.shm_own)
     recording = _read_json(os.path.join(record_dir, recording_stem(driveline, cycle_name, namespace)
                                         + ".summary.json"))
@@ -180,6 +182,7 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
                                              for n, p in graph.procs.items()],
            "processes": graph.history, "events": events, "respawns": respawns, "degraded": degraded,
            "shm_segments_left": len(own_left), "shm_left": own_left, "shm_segments_at_exit": len(own_at_exit),
+           "shm_unlocked_ports_removed": stale,
            "shm_segments_other": len(shm_segments() - graph.shm_own), "teardown_cut": cut,
            "killed_at_stop": graph.killed,
            "failed_at_stop": graph.failed_at_stop, "stop_deferred_s": graph.stop_deferred, "recording": recording,

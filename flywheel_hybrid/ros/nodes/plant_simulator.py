@@ -58,6 +58,7 @@ class PlantNode(GraphNode):
         self.timeout_ticks = max(1, int(round(self.p.heartbeat_timeout_s / self.dt)))
         self.contract_sub(contract.ACTUATOR_COMMAND, self.on_command, self.check_ratio)
         self.deaths: list[dict] = []     # each death the supervisor reported: nodes, ticks seen dead / back
+        self.last_measurement_s = None   # CLOCK_MONOTONIC [s] of the newest measurement published (host-wide)
         self.applied = {"fresh": 0, "late": 0, "safe": 0}
         self.safe_entries: list[dict] = []
         self.in_safe = False
@@ -88,6 +89,7 @@ class PlantNode(GraphNode):
     # ------------------------------------------------------------------ the run
     def publish(self, k):
         """Publish tick k's clock and measurement; returns the measurement (the monitor's too)."""
+        self.last_measurement_s = time.monotonic()
         t = k * self.dt
         sec = int(t)
         self.clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=int(round((t - sec) * 1e9)))))
@@ -203,7 +205,8 @@ class PlantNode(GraphNode):
                       "realtime": self._health_extra.get("realtime")}
         doc = {"state": state, "ticks": ticks, "wall_s": wall, "sim_s": ticks * self.dt, "results": res,
                "timing": timing, "reason": reason, "applied_commands": self.applied,
-               "safe_entries": self.safe_entries, "deaths": self.deaths, "refused": dict(self.refused)}
+               "safe_entries": self.safe_entries, "deaths": self.deaths, "refused": dict(self.refused),
+               "last_measurement_monotonic_s": self.last_measurement_s}
         write_results(self.p.results_file, doc)
         self.get_logger().info(outcome_line(state, ticks, res, reason))
         self.status(state, flush=True, **{k: v for k, v in doc.items() if k not in ("state", "refused")})

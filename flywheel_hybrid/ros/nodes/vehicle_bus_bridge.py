@@ -70,6 +70,7 @@ class BridgeNode(GraphNode):
         self.failure = None
         self.safe_entries: list[dict] = []
         self.deaths: list[dict] = []       # each death the supervisor reported: nodes, ticks seen dead / back
+        self.last_measurement_s = None   # CLOCK_MONOTONIC [s] of the newest measurement published (host-wide)
         self.death_pending = None          # tick at which a death was reported, until on_death acts on it
         self.send_lock = threading.Lock()  # commands from the ROS thread, safe commands from the bus thread
         self.ecu_lost = False
@@ -132,6 +133,7 @@ class BridgeNode(GraphNode):
             self.link.send(tick, safe_command(self.ratio))
 
     def publish(self, k, m):
+        self.last_measurement_s = time.monotonic()
         t = k * self.dt
         sec = int(t)
         self.clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=int(round((t - sec) * 1e9)))))
@@ -199,7 +201,7 @@ class BridgeNode(GraphNode):
                    "results": doc["results"], "timing": doc["timing"], "reason": doc["reason"], "bus": bus,
                    "applied_commands": doc.get("applied_commands"), "safe_entries": self.safe_entries,
                    "deaths": self.deaths}
-        out["refused"] = dict(self.refused)
+        out.update(refused=dict(self.refused), last_measurement_monotonic_s=self.last_measurement_s)
         write_results(self.p.results_file, out)
         self.get_logger().info(outcome_line(state, out["ticks"], out.get("results"), out.get("reason")))
         self.status(state, flush=True, **{k: v for k, v in out.items() if k not in ("state", "refused")})
