@@ -143,18 +143,21 @@ class HeldPerWriter:
             queue.popleft()
             self.dropped += 1
         queue.append((msg, info))
-        self.flush()
+        self._flush_writer(gid)         # this writer only: a flood costs no look-up of the others
 
     def flush(self, final: bool = False) -> None:
         """Hand on, in order, the held messages of each writer the graph names now."""
         for gid in list(self.held):
-            queue = self.held[gid]
-            name = self.senders.name_of(self.sub, queue[0][1], fresh=final)
-            if name is None:
-                continue
-            del self.held[gid]
-            for msg, info in queue:
-                self.deliver(msg, info, name)
+            self._flush_writer(gid, final)
+
+    def _flush_writer(self, gid: bytes, final: bool = False) -> None:
+        queue = self.held[gid]
+        name = self.senders.name_of(self.sub, queue[0][1], fresh=final)
+        if name is None:
+            return
+        del self.held[gid]
+        for msg, info in queue:
+            self.deliver(msg, info, name)
 
     def held_count(self) -> int:
         return sum(len(q) for q in self.held.values())
