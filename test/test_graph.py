@@ -200,8 +200,12 @@ def test_hostile_inputs_are_refused_counted_and_change_nothing(short_cycle, tmp_
                 continue
             # each hostile message twice: once impersonated (decode path / tick window), once foreign
             assert final[node]["refused"].get(topic.name) == 2 * sent[topic.name], (node, topic.name, final[node])
+    # DDS keeps order per writer, not across the two: the last refusal is the last hostile message
+    # (NaN fields) from one of them, refused for its sender (foreign) or its fields (impersonated);
+    # a CI run of 945d1d6 saw the impersonated copy last
     reason = final[facts.node]["last_reason"]["actuator_command"]
-    assert "is not component_controllers" in reason or "tick" in reason or "elements" in reason
+    foreign = ": sender " in reason and " is not component_controllers in namespace " in reason
+    assert reason.startswith("actuator_command: ") and (foreign or reason.endswith(": not finite (nan)")), reason
     # the in-range command for tick 1e12 was refused by the tick window, never applied
     assert doc["applied_commands"] == {"fresh": SHORT_TICKS, "late": 0, "safe": 0}
     assert not any(facts.drops(doc).values()), doc["bus"]
