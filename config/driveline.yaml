@@ -98,6 +98,7 @@
     lockstep_timeout_s: 5.0  # [s] assumed
     realtime_priority: 20  # [-] assumed (below the kernel's own threads at 50)
     realtime_lock_memory: true  # [-] assumed
+    lockstep_realtime: false  # [-] assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures both)
     spin_mode: 'waitset'  # [-] assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures both)
     lockstep_wake: 'upstream'  # [-] assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures both)
     recorder_take_period_s: 0.01  # [s] assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures it)

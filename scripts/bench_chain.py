@@ -11,8 +11,10 @@ Graph: ``flywheel_hybrid.ros.launcher.run_graph`` (hybrid, lockstep) on a synthe
 the same number of ticks, as shipped; woken by every input (``lockstep_wake: every_input``,
 ``recorder_take_period_s: 0``: each node wakes on the measurement and again on its upstream
 input, the recorder on every message); with the public ``SingleThreadedExecutor`` in every
-node instead of the wait set (``spin_mode: executor``, ``ros/spinner.py``); and as shipped
-without the recorder (``nodes=``).  ms per tick is the plant's own loop wall time / ticks, and
+node instead of the wait set (``spin_mode: executor``, ``ros/spinner.py``); in the real-time
+mode (``lockstep_realtime: true``), beside the bare chain in the same mode (``chain_realtime``:
+each hop calls ``bus.realtime.apply_realtime`` as the graph's nodes do); and as shipped without
+the recorder (``nodes=``).  ms per tick is the plant's own loop wall time / ticks, and
 every graph variant's results document must equal the others to the bit (else exit 1).
 Each node of the graph also counts, from its first input once it is ready, its wake-ups (batches
 of input) and its process's CPU time (every thread; ``ros/spinner.py`` ``input_batches``,
@@ -46,8 +48,10 @@ WARMUP = 50
 MSG_SIZE = 16
 
 
-def hop(index: int, ticks: int, size: int) -> int:
-    """One process of the bare chain (index 0 is the head that times the loop)."""
+def hop(index: int, ticks: int, size: int, realtime: bool) -> int:
+    """One process of the bare chain (index 0 is the head that times the loop); ``realtime``: the
+    graph's real-time mode (``bus.realtime.apply_realtime`` at the shipped priority), as the graph's
+    nodes take it with ``lockstep_realtime``."""
     import rclpy
     from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
     from std_msgs.msg import Float64MultiArray
@@ -60,6 +64,12 @@ def hop(index: int, ticks: int, size: int) -> int:
     sub = node.create_subscription(Float64MultiArray, f"chain_{index}", got.append, control_qos())
     pub = node.create_publisher(Float64MultiArray, f"chain_{(index + 1) % HOPS}", control_qos())
     ws = _rclpy.WaitSet(1, 0, 0, 0, 0, 0, node.context.handle)
+    if realtime:
+        from flywheel_hybrid.bus.realtime import apply_realtime
+        from flywheel_hybrid.params import load_params
+
+        p = load_params()
+        apply_realtime(p.realtime_priority, p.realtime_lock_memory, lambda line: print(line, file=sys.stderr))
 
     def take(timeout_s: float) -> list:
         ws.clear_entities()
@@ -107,11 +117,12 @@ def hop(index: int, ticks: int, size: int) -> int:
     return 0
 
 
-def chain(ticks: int, domain_id: int, size: int) -> float:
+def chain(ticks: int, domain_id: int, size: int, realtime: bool = False) -> float:
     """ms per tick of one bare-chain run."""
     env = dict(os.environ, ROS_DOMAIN_ID=str(domain_id), ROS_AUTOMATIC_DISCOVERY_RANGE="LOCALHOST")
     use_shipped_profile(env)          # the graph's Fast DDS profile: the two differ only in what runs on it
-    cmd = [sys.executable, os.path.abspath(__file__), "--ticks", str(ticks), "--size", str(size), "--hop"]
+    cmd = ([sys.executable, os.path.abspath(__file__), "--ticks", str(ticks), "--size", str(size)]
+           + ["--realtime"] * realtime + ["--hop"])
     procs = [subprocess.Popen(cmd + [str(i)], env=env, stdout=subprocess.PIPE, text=True)
              for i in range(HOPS - 1, -1, -1)]
     try:
@@ -155,6 +166,8 @@ VARIANTS = {
     "graph_every_input": {"lockstep_wake": "every_input", "recorder_take_period_s": 0.0},
     # the public executor instead of the wait set
     "graph_executor": {"spin_mode": "executor"},
+    # the real-time mode in lockstep too (each hop preempts the work off the chain)
+    "graph_realtime": {"lockstep_realtime": True},
 }
 
 
@@ -200,15 +213,17 @@ def main(argv=None) -> int:
     ap.add_argument("--size", type=int, default=MSG_SIZE, help="doubles per chain message")
     ap.add_argument("--json", metavar="OUT.json")
     ap.add_argument("--hop", type=int, default=None, help=argparse.SUPPRESS)
+    ap.add_argument("--realtime", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
     if args.hop is not None:
-        return hop(args.hop, args.ticks, args.size)
+        return hop(args.hop, args.ticks, args.size, args.realtime)
     os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
     from flywheel_hybrid.params import load_params
 
     base = int(os.environ.get("FLYWHEEL_TEST_DOMAIN_BASE", "160"))
     dt = load_params().control_period_s
-    runs = [("chain", None, True)] + [(k, o, True) for k, o in VARIANTS.items()] + [("graph_no_recorder", {}, False)]
+    runs = ([("chain", None, True), ("chain_realtime", None, True)] + [(k, o, True) for k, o in VARIANTS.items()]
+            + [("graph_no_recorder", {}, False)])
     res: dict[str, list[float]] = {name: [] for name, _, _ in runs}
     with tempfile.TemporaryDirectory(prefix="bench_chain_") as tmp:
         cyc = os.path.join(tmp, "bench_chain_cycle.csv")
@@ -216,7 +231,7 @@ def main(argv=None) -> int:
         for r in range(args.repeats):
             for i, (name, overrides, recorder) in enumerate(runs):
                 dom = base + (len(runs) * r + i) % 15
-                res[name].append(chain(args.ticks, dom, args.size) if overrides is None else
+                res[name].append(chain(args.ticks, dom, args.size, name == "chain_realtime") if overrides is None else
                                  graph(cyc, dom, os.path.join(tmp, f"{name}{r}"), recorder, overrides, name))
             print(f"repeat {r + 1}: " + ", ".join(f"{k} {v[-1]:.3f} ms" for k, v in res.items()), flush=True)
     med = {k: statistics.median(v) for k, v in res.items()}
@@ -229,6 +244,8 @@ def main(argv=None) -> int:
     print(f"  ratio graph / chain = {ratio('graph', 'chain')}; without recorder {ratio('graph_no_recorder', 'chain')}")
     print(f"  ratio graph woken by every input / chain = {ratio('graph_every_input', 'chain')}")
     print(f"  ratio executor / wait set (spin_mode) = {ratio('graph_executor', 'graph')}")
+    print(f"  ratio graph in the real-time mode / chain in the real-time mode = "
+          f"{ratio('graph_realtime', 'chain_realtime')}; / chain = {ratio('graph_realtime', 'chain')}")
     deliveries = {"chain": HOPS, "graph": deliveries_per_tick(graph_nodes(True)),
                   "graph_no_recorder": deliveries_per_tick(graph_nodes(False))}
     per_delivery = {k: med[k] / n for k, n in deliveries.items()}

@@ -161,3 +161,12 @@ def test_a_compiled_core_older_than_its_source_is_refused(tmp_path):
     assert "the compiled core is older than its source (plant.py changed" in proc.stdout
     os.utime(src, (1_000_000_000 - 10, 1_000_000_000 - 10))   # the source older again: accepted
     assert compiled.stale_modules(model_dir) == []
+    # a rebuild rewrites the group's shared library and may leave the module's shim as it was
+    shared = os.path.join(model_dir, "core__mypyc" + compiled._extension_suffixes()[0])
+    os.utime(src, (1_000_000_100, 1_000_000_100))
+    with open(shared, "wb"):
+        pass
+    os.utime(shared, (1_000_000_000 + 50, 1_000_000_000 + 50))   # built before the change: stale
+    assert compiled.stale_modules(model_dir) == ["plant"]
+    os.utime(shared, (1_000_000_200, 1_000_000_200))             # rebuilt after it: accepted
+    assert compiled.stale_modules(model_dir) == []

@@ -91,6 +91,31 @@ def test_lockstep_control_nodes_take_each_tick_in_one_wake_up(short_cycle, tmp_p
     assert batches["upstream"]["recorder"] < batches["every_input"]["recorder"] / 3, batches
 
 
+def _sched_fifo_allowed() -> bool:
+    """Whether this host lets a process take SCHED_FIFO (asked in a child, which then ends)."""
+    probe = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))"
+    return subprocess.run([sys.executable, "-c", probe], stderr=subprocess.DEVNULL, timeout=60).returncode == 0
+
+
+def test_lockstep_in_the_realtime_mode_equals_batch(short_cycle, tmp_path):
+    """``lockstep_realtime``: the nodes take the real-time mode in lockstep too (where the OS lets
+    them) and the run is still the batch run to the bit, with a complete recording; its speed is
+    compared by scripts/bench_chain.py."""
+    g = run_graph("hybrid", short_cycle, False, default_config_files(), dict(OVERRIDES, lockstep_realtime=True),
+                  str(tmp_path / "rec"), DOMAIN + 42, 240.0)
+    assert g["outcome"] == "done" and g["exit_code"] == 0, g["reason"]
+    ref = batch("hybrid", short_cycle)
+    res = g["plant"]["results"]
+    assert res["fuel_g"] == ref["fuel_g"] and res["energy_kj"] == ref["energy_kj"]
+    assert g["plant"]["applied_commands"] == {"fresh": SHORT_TICKS, "late": 0, "safe": 0}
+    assert g["recording"]["missing_total"] == 0, g["recording"]
+    fifo = _sched_fifo_allowed()
+    for node in CONTROL + ("plant_simulator",):
+        rt = g["health"][node]["realtime"]
+        assert rt["sched_fifo"] is fifo and rt["gc_frozen"] is True, (node, rt)
+    assert g["health"]["recorder"]["realtime"]["sched_fifo"] is False      # off the chain: normal scheduler
+
+
 @pytest.mark.parametrize("driveline,plant,k", [("hybrid", "sim", 1), ("direct", "sim", 2), ("hybrid", "bus", 17)])
 def test_lockstep_graph_equals_batch_and_records(short_cycle, tmp_path, driveline, plant, k):
     """Both plant choices: the simulator node, or the bridge + bus-side vehicle over a host-local CAN bus."""

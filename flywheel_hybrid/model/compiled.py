@@ -76,11 +76,20 @@ def status() -> dict:
 
 
 def stale_modules(model_dir: str = _MODEL_DIR) -> list[str]:
-    """Compiled modules whose extension is older than their .py source (a build that no longer matches)."""
+    """Compiled modules whose build is older than their .py source (a build that no longer matches).
+
+    A module's build is the newer of its extension and the group's shared library
+    (``core__mypyc``): mypyc puts every module's code in the shared library, and a rebuild after a
+    change rewrites only that library where a module's extension (a small shim) comes out the same,
+    so the shim keeps the time of the first build."""
+    shared = _extension(model_dir, GROUP.rsplit(".", 1)[1] + "__mypyc")
     stale = []
     for m in MODULES:
         ext = _extension(model_dir, m)
-        if ext is not None and os.path.getmtime(os.path.join(model_dir, m + ".py")) > os.path.getmtime(ext):
+        if ext is None:
+            continue
+        built = max(os.path.getmtime(ext), os.path.getmtime(shared) if shared else 0.0)
+        if os.path.getmtime(os.path.join(model_dir, m + ".py")) > built:
             stale.append(m)
     return stale
 

@@ -30,12 +30,12 @@ PARAMETER_NAMES: Final = (
     "flywheel_loss_at_min_w", "flywheel_max_speed_rad_s", "flywheel_min_speed_rad_s",
     "flywheel_overspeed_margin", "flywheel_window_action", "fuel_density_kg_l", "fuel_lower_heating_value_j_kg",
     "fuel_map_scale", "graph_nodes", "graph_start_timeout_s", "heartbeat_timeout_s", "hybrid_strategy",
-    "launch_engine_speed_rad_s", "lockstep", "lockstep_timeout_s", "lockstep_wake", "pedal_max_brake_force_n",
-    "pedal_max_drive_force_n", "pedal_max_drive_power_w", "plant_overspeed_margin", "realtime_lock_memory",
-    "realtime_priority", "record_dir", "recorder_take_period_s", "results_file", "rolling_resistance_coeff",
-    "spin_mode", "standstill_speed_m_s", "trace_miss_tolerance_m_s", "vehicle_mass_kg", "wheel_inertia_kg_m2",
-    "wheel_radius_m", "window_boost_exit_ratio_fraction", "window_direct_exit_fraction",
-    "window_guard_band_rad_s", "window_lead_time_s",
+    "launch_engine_speed_rad_s", "lockstep", "lockstep_realtime", "lockstep_timeout_s", "lockstep_wake",
+    "pedal_max_brake_force_n", "pedal_max_drive_force_n", "pedal_max_drive_power_w", "plant_overspeed_margin",
+    "realtime_lock_memory", "realtime_priority", "record_dir", "recorder_take_period_s", "results_file",
+    "rolling_resistance_coeff", "spin_mode", "standstill_speed_m_s", "trace_miss_tolerance_m_s",
+    "vehicle_mass_kg", "wheel_inertia_kg_m2", "wheel_radius_m", "window_boost_exit_ratio_fraction",
+    "window_direct_exit_fraction", "window_guard_band_rad_s", "window_lead_time_s",
 )
 
 
@@ -122,6 +122,7 @@ class ParamSet(Protocol):
     hybrid_strategy: str
     launch_engine_speed_rad_s: float
     lockstep: bool
+    lockstep_realtime: bool
     lockstep_timeout_s: float
     lockstep_wake: str
     pedal_max_brake_force_n: float
@@ -233,6 +234,7 @@ class ModelParams:
     hybrid_strategy: str
     launch_engine_speed_rad_s: float
     lockstep: bool
+    lockstep_realtime: bool
     lockstep_timeout_s: float
     lockstep_wake: str
     pedal_max_brake_force_n: float

@@ -49,6 +49,11 @@ class GraphConfig:
                                        "Real-time mode: lock the process's memory (mlockall) and keep the garbage "
                                        'collector out of the loop (objects of the start-up frozen, automatic '
                                        'collection off).')
+    lockstep_realtime: bool = param(False, '-', None, None,
+                                    'assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures both)',
+                                    'Lockstep mode: the nodes take the real-time mode too (realtime_priority, '
+                                    'realtime_lock_memory), so a hop of the tick preempts the work off the chain '
+                                    '(the recorder, a node finishing its previous tick); results are unchanged.')
     spin_mode: str = param('waitset', '-', None, None,
                            'assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures both)',
                            "How a node waits for its input: 'waitset' (an rcl wait set over the node's "

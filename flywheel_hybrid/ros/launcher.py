@@ -188,7 +188,8 @@ def run_graph(driveline: str, cycle_name: str, realtime: bool, param_files: list
            "failed_at_stop": graph.failed_at_stop, "stop_deferred_s": graph.stop_deferred, "recording": recording,
            "health_unnamed": unnamed,
            "health": {n: {"state": h.get("state"), "refused": h.get("refused"),
-                          **{k: h.get(k) for k in SPIN_HEALTH_KEYS if k in h}} for n, h in sup.health.items()}}
+                          **{k: h.get(k) for k in ("realtime",) + SPIN_HEALTH_KEYS if k in h}}
+                      for n, h in sup.health.items()}}
     if outcome != "done":
         log(f"[{driveline}] graph run {outcome}: {reason}; logs in {log_dir}")
     elif degraded:

@@ -355,7 +355,7 @@ class GraphNode(Node):
         lockstep; a node off the critical path gets SCHED_FIFO for its middleware receive threads
         only (``bus.realtime.apply_receive_realtime``: the control nodes' publishers share a lock
         with them).  Returns what was applied (also reported in the node's health)."""
-        if self.p.lockstep:
+        if self.p.lockstep and not self.p.lockstep_realtime:
             return {"sched_fifo": False, "mlockall": False, "gc_frozen": False}
         if not self.REALTIME_CRITICAL:
             done = realtime.apply_receive_realtime(self.p.realtime_priority, self.get_logger().warning)
