@@ -18,7 +18,7 @@ import pytest
 from graphkit import (DOMAIN, OVERRIDES, PLANT, SHORT, SHORT_60, SHORT_60_TICKS, SHORT_TICKS,  # noqa: I100
                       PlantGraph, Probe, batch, hostile_messages)
 
-from flywheel_hybrid.params import default_config_files
+from flywheel_hybrid.params import default_config_files, load_params
 from flywheel_hybrid.ros import contract
 from flywheel_hybrid.ros.graph import graph_env, log_tail
 from flywheel_hybrid.ros.shm import shm_clean
@@ -92,8 +92,10 @@ def test_lockstep_control_nodes_take_each_tick_in_one_wake_up(short_cycle, tmp_p
 
 
 def _sched_fifo_allowed() -> bool:
-    """Whether this host lets a process take SCHED_FIFO (asked in a child, which then ends)."""
-    probe = "import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(1))"
+    """Whether this host lets a process take SCHED_FIFO at the shipped ``realtime_priority``
+    (asked in a child, which then ends)."""
+    prio = load_params().realtime_priority
+    probe = f"import os; os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param({prio}))"
     return subprocess.run([sys.executable, "-c", probe], stderr=subprocess.DEVNULL, timeout=60).returncode == 0
 
 
