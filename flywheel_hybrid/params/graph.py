@@ -42,8 +42,9 @@ class GraphConfig:
     realtime_priority: int = param(20, '-', 0, 98,
                                    "assumed (below the kernel's own threads at 50)",
                                    'Real-time mode: SCHED_FIFO priority of the control thread of the control nodes '
-                                   'and the plant (the DDS threads keep the normal scheduler); 0 = the normal '
-                                   'scheduler. Refused by the OS -> a logged warning and the normal scheduler.')
+                                   "and the plant, and of every node's middleware receive threads (under a CPU "
+                                   'guard; their other middleware threads at nice -10); 0 = the normal scheduler. '
+                                   'Refused by the OS -> a logged warning and the normal scheduler.')
     realtime_lock_memory: bool = param(True, '-', None, None,
                                        'assumed',
                                        "Real-time mode: lock the process's memory (mlockall) and keep the garbage "

@@ -352,9 +352,9 @@ class GraphNode(Node):
 
     def apply_realtime(self) -> dict:
         """Real-time mode (``bus.realtime.apply_realtime``, shared with the bus-side vehicle) unless
-        lockstep; a node off the critical path gets SCHED_FIFO for its middleware receive threads
-        only (``bus.realtime.apply_receive_realtime``: the control nodes' publishers share a lock
-        with them).  Returns what was applied (also reported in the node's health)."""
+        lockstep without ``lockstep_realtime``; a node off the critical path gets SCHED_FIFO for
+        its middleware receive threads only (``bus.realtime.apply_receive_realtime``: the control
+        nodes' publishers share a lock with them).  Returns what was applied (also reported in the node's health)."""
         if self.p.lockstep and not self.p.lockstep_realtime:
             return {"sched_fifo": False, "mlockall": False, "gc_frozen": False}
         if not self.REALTIME_CRITICAL:
