@@ -26,6 +26,7 @@ docs/VEHICLE_BUS.md.
 """
 from __future__ import annotations
 
+import http.client
 import ipaddress
 import socket
 import threading
@@ -226,7 +227,12 @@ def open_port(interface: str, channel: str, bitrate: int, serve: bool = False, i
             # the configuration goes to the hub, which opens this client's channel with it
             bus = can.Bus(interface="remote", channel=f"ws://{host}:{port}/", bitrate=bitrate, can_filters=filters)
             break
-        except (ConnectionError, OSError):
+        except (ConnectionError, OSError, http.client.HTTPException):
+            # refused: the hub is not up yet.  HTTPException: no hub's answer either, e.g. a TCP
+            # self-connection: with the hub's port in the host's ephemeral range and nobody
+            # listening yet, the kernel can give this client that very port as its source port,
+            # the connection meets itself and the handshake reads back its own request
+            # ("GET / HTTP/1.1": BadStatusLine; a CI run hit it).  Retried the same way.
             if time.monotonic() > deadline:
                 raise
             time.sleep(0.1)
