@@ -83,12 +83,13 @@ def stale_modules(model_dir: str = _MODEL_DIR) -> list[str]:
     change rewrites only that library where a module's extension (a small shim) comes out the same,
     so the shim keeps the time of the first build."""
     shared = _extension(model_dir, GROUP.rsplit(".", 1)[1] + "__mypyc")
+    shared_built = os.path.getmtime(shared) if shared else 0.0
     stale = []
     for m in MODULES:
         ext = _extension(model_dir, m)
         if ext is None:
             continue
-        built = max(os.path.getmtime(ext), os.path.getmtime(shared) if shared else 0.0)
+        built = max(os.path.getmtime(ext), shared_built)
         if os.path.getmtime(os.path.join(model_dir, m + ".py")) > built:
             stale.append(m)
     return stale
