@@ -16,7 +16,7 @@ from rclpy.serialization import deserialize_message, serialize_message
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from flywheel_hybrid.ros import contract
-from flywheel_hybrid.ros.cdr import Float64MultiArrayEncoder, decode_float64_multiarray_cdr
+from flywheel_hybrid.ros.cdr import Float64MultiArrayEncoder, decode_float64_multiarray_cdr, encode_clock_cdr
 from flywheel_hybrid.ros.nodes.common import decode_raw
 
 FUZZ = settings(max_examples=1000, deadline=None, derandomize=True, database=None,
@@ -82,3 +82,27 @@ def test_a_label_with_a_nul_is_refused():
     """A CDR string ends at its NUL (rclpy would cut the label there): the encoder refuses it."""
     with pytest.raises(ValueError, match="NUL"):
         Float64MultiArrayEncoder([("a\0b", 1, 1)])
+
+
+@FUZZ
+@given(st.integers(0, 2 ** 31 - 1 - 1), st.floats(0.0, 1.0, exclude_max=True))
+def test_the_plants_clock_bytes_are_what_rclpy_serializes(sec, frac):
+    """``/clock`` on the wire: ``encode_clock_cdr`` writes what serialize_message writes for the Clock."""
+    from builtin_interfaces.msg import Time
+    from rosgraph_msgs.msg import Clock
+
+    t = sec + frac
+    whole = int(t)
+    nanosec = int(round((t - whole) * 1e9))        # as the plant built the message before
+    theirs = serialize_message(Clock(clock=Time(sec=whole, nanosec=nanosec)))
+    assert encode_clock_cdr(t) == theirs
+    back = deserialize_message(encode_clock_cdr(t), Clock)
+    assert (back.clock.sec, back.clock.nanosec) == (whole, nanosec)
+
+
+@pytest.mark.parametrize("tick", [0, 1, 99, 100, 19_499, 2 ** 26])
+def test_the_clock_of_a_tick_is_its_time(tick):
+    from rosgraph_msgs.msg import Clock
+
+    back = deserialize_message(encode_clock_cdr(tick * 0.01), Clock)
+    assert abs(back.clock.sec + back.clock.nanosec * 1e-9 - tick * 0.01) < 1e-6

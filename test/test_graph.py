@@ -115,7 +115,10 @@ def test_lockstep_in_the_realtime_mode_equals_batch(short_cycle, tmp_path):
     for node in CONTROL + ("plant_simulator",):
         rt = g["health"][node]["realtime"]
         assert rt["sched_fifo"] is fifo and rt["gc_frozen"] is True, (node, rt)
-    assert g["health"]["recorder"]["realtime"]["sched_fifo"] is False      # off the chain: normal scheduler
+    # off the chain, yet it must keep pace with it: its own thread at the lowest SCHED_FIFO priority
+    # (a loaded soak run lost 717 messages when it stayed on the normal scheduler)
+    rec = g["health"]["recorder"]["realtime"]
+    assert rec["sched_fifo"] is fifo and rec.get("sched_fifo_priority") == 1 and rec["gc_frozen"] is False, rec
 
 
 @pytest.mark.parametrize("driveline,plant,k", [("hybrid", "sim", 1), ("direct", "sim", 2), ("hybrid", "bus", 17)])

@@ -173,6 +173,15 @@ def test_contradictory_or_impossible_values_are_refused_in_one_line(capsys, over
     assert needle in err and len(err.splitlines()) == 1 and "Traceback" not in err
 
 
+def test_lockstep_realtime_needs_a_chain_priority_above_the_recorders():
+    """With lockstep_realtime the recorder runs at SCHED_FIFO 1: a chain at 1 too would not preempt it."""
+    with pytest.raises(ParameterError, match="'realtime_priority' must be 0 or >= 2 with 'lockstep_realtime'"):
+        load_params(overrides={"lockstep_realtime": True, "realtime_priority": 1})
+    for prio in (0, 2):
+        assert load_params(overrides={"lockstep_realtime": True, "realtime_priority": prio}).realtime_priority == prio
+    assert load_params(overrides={"realtime_priority": 1}).realtime_priority == 1     # the real-time mode alone
+
+
 def test_unreachable_calibration_target_is_one_line(capsys):
     assert cli_main(["calibrate", "--target", "0.5"]) == 2
     err = capsys.readouterr().err.strip()

@@ -1,5 +1,6 @@
-"""The sender check's hold (``senders.HeldForSender``): a message whose writer the graph cannot
-name yet waits, in order, until the name is known, the wait runs out, or the node closes.
+"""The sender check's hold (``senders.HeldPerWriter``): a message whose writer the graph cannot
+name yet waits, in its writer's order, until the name is known, the wait runs out, or the node
+closes; another writer's messages pass beside it.
 
 The CI run of stop 13 failed on this race: the recorder judged a pedal_translation message before
 discovery had named its writer and refused it.  The graph's naming is replaced here by a table the
@@ -9,7 +10,9 @@ test fills in, so each ordering is reproduced exactly; the real graph runs in
 import time
 
 from flywheel_hybrid.ros.nodes import senders
-from flywheel_hybrid.ros.nodes.senders import HeldForSender
+from flywheel_hybrid.ros.nodes.senders import HeldPerWriter
+
+WAIT_S = 0.05                                      # the hold's wait for a name, short for the test
 
 
 class NameTable:
@@ -30,7 +33,8 @@ class NameTable:
 
 def _hold(discovering=lambda: False):
     table, got = NameTable(), []
-    hold = HeldForSender(table, lambda raw, info, name: got.append((raw, name)), discovering=discovering)
+    hold = HeldPerWriter(table, lambda raw, info, name: got.append((raw, name)), discovering=discovering,
+                         wait_s=WAIT_S)
     return hold, table, got
 
 
@@ -41,20 +45,38 @@ def test_a_named_writer_is_handed_on_at_once():
     assert got == [(b"m0", "pedal_translation")] and not hold.held
 
 
-def test_a_message_before_its_writers_name_waits_and_keeps_the_order():
+def test_a_message_before_its_writers_name_waits_and_keeps_its_writers_order():
     hold, table, got = _hold()
     table.names[b"b"] = "other"
     hold(b"m0", {"gid": b"a"})                     # name not known yet: held
-    hold(b"m1", {"gid": b"b"})                     # known, but behind a held one: held too
+    hold(b"m1", {"gid": b"a"})                     # the same writer: held behind it
+    hold(b"n0", {"gid": b"b"})                     # another writer, named: not delayed by a's
     hold.flush()
-    assert got == [] and len(hold.held) == 2
+    assert got == [(b"n0", "other")] and hold.held_count() == 2
     table.names[b"a"] = "pedal_translation"        # discovery names the writer
     hold.flush()
-    assert got == [(b"m0", "pedal_translation"), (b"m1", "other")] and not hold.held
+    assert got == [(b"n0", "other"), (b"m0", "pedal_translation"), (b"m1", "pedal_translation")]
+    assert hold.held_count() == 0
 
 
-def test_an_unnamed_writer_is_handed_on_unnamed_after_the_wait(monkeypatch):
-    monkeypatch.setattr(senders, "SENDER_RESOLVE_S", 0.05)
+def test_a_legitimate_writer_named_late_is_not_refused_within_the_shipped_wait():
+    """Soak (stop 21): a restarted steering_management's only setpoint of a lockstep tick reached
+    the controllers before the graph named its writer and was refused as unnamed after 1 s;
+    the run stalled.  The shipped wait is several lockstep timeouts long."""
+    from flywheel_hybrid.params import load_params
+    assert senders.SENDER_RESOLVE_S >= 2 * load_params().lockstep_timeout_s
+    table, got = NameTable(), []
+    hold = HeldPerWriter(table, lambda raw, info, name: got.append((raw, name)), wait_s=senders.SENDER_RESOLVE_S)
+    hold(b"s0", {"gid": b"new"})
+    time.sleep(1.1)                                # longer than the old wait
+    hold.flush()
+    assert got == []
+    table.names[b"new"] = "steering_management"
+    hold.flush()
+    assert got == [(b"s0", "steering_management")]
+
+
+def test_an_unnamed_writer_is_handed_on_unnamed_after_the_wait():
     hold, table, got = _hold()
     hold(b"m0", {"gid": b"x"})
     hold.flush()
@@ -64,24 +86,22 @@ def test_an_unnamed_writer_is_handed_on_unnamed_after_the_wait(monkeypatch):
     assert got == [(b"m0", None)]
 
 
-def test_while_the_node_discovers_its_edges_an_unnamed_writer_waits_however_long(monkeypatch):
+def test_while_the_node_discovers_its_edges_an_unnamed_writer_waits_however_long():
     # a restarted node: the transient-local history arrives before discovery names the plant, and
-    # on a loaded machine that took longer than SENDER_RESOLVE_S (a soak run failed so)
-    monkeypatch.setattr(senders, "SENDER_RESOLVE_S", 0.05)
+    # on a loaded machine that took longer than the wait (a soak run failed so)
     discovering = [True]
     hold, table, got = _hold(lambda: discovering[0])
     hold(b"m0", {"gid": b"p"})
     time.sleep(0.08)                               # longer than the wait, still discovering: held
     hold.flush()
-    assert got == [] and len(hold.held) == 1
+    assert got == [] and hold.held_count() == 1
     table.names[b"p"] = "plant_simulator"          # discovery names the writer ...
     discovering[0] = False                         # ... and the node's edges are all matched
     hold.flush()
-    assert got == [(b"m0", "plant_simulator")] and not hold.held
+    assert got == [(b"m0", "plant_simulator")] and hold.held_count() == 0
 
 
-def test_after_discovery_the_wait_for_a_name_counts_from_the_readiness(monkeypatch):
-    monkeypatch.setattr(senders, "SENDER_RESOLVE_S", 0.05)
+def test_after_discovery_the_wait_for_a_name_counts_from_the_readiness():
     discovering = [True]
     hold, table, got = _hold(lambda: discovering[0])
     hold(b"m0", {"gid": b"x"})                     # a writer the graph never names
@@ -105,9 +125,19 @@ def test_a_flood_from_an_unnamed_writer_is_bounded(monkeypatch):
     hold, table, got = _hold()
     for k in range(25):
         hold(b"m%d" % k, {"gid": b"x"})
-    assert len(hold.held) <= 10
+    assert hold.held_count() == 10 and len(got) == 15                             # none lost
     assert [raw for raw, _ in got] == [b"m%d" % k for k in range(len(got))]     # oldest first
     assert all(name is None for _, name in got)
+
+
+def test_too_many_unnamed_writers_are_handed_on_unnamed_not_held(monkeypatch):
+    monkeypatch.setattr(senders, "HOLD_WRITERS", 2)
+    hold, table, got = _hold()
+    table.names[b"ok"] = "driver"
+    for gid in (b"x", b"y", b"z"):
+        hold(b"m-" + gid, {"gid": gid})
+    hold(b"n0", {"gid": b"ok"})
+    assert got == [(b"m-z", None), (b"n0", "driver")] and hold.held_count() == 2
 
 
 def test_the_final_flush_asks_the_graph_afresh_and_hands_on_everything():
@@ -116,12 +146,11 @@ def test_the_final_flush_asks_the_graph_afresh_and_hands_on_everything():
     hold(b"m1", {"gid": b"x"})
     table.names[b"a"] = "pedal_translation"
     hold.flush(final=True)
-    assert got == [(b"m0", "pedal_translation"), (b"m1", None)] and not hold.held
+    assert got == [(b"m0", "pedal_translation"), (b"m1", None)] and hold.held_count() == 0
     assert table.fresh_calls == 2
 
 
 def _per_writer():
-    from flywheel_hybrid.ros.nodes.senders import HeldPerWriter
     table, got = NameTable(), []
     hold = HeldPerWriter(table, lambda msg, info, name: got.append((msg, name)))
     return hold, table, got
@@ -163,3 +192,43 @@ def test_per_writer_never_hands_on_unnamed_and_bounds_the_hold(monkeypatch):
     table.names[b"flood"] = "driver"
     hold.flush()
     assert got == [("f2", "driver"), ("f3", "driver"), ("f4", "driver")]
+
+
+class FakeGraph:
+    """A node's view of the ROS graph: the topic's writers as rmw lists them (``TopicEndpointInfo``'s
+    fields that ``Senders`` reads)."""
+
+    def __init__(self, namespace="/"):
+        self.namespace = namespace
+        self.writers = []               # (gid, node name, node namespace)
+        self.topic_name = "/setpoints"
+
+    def get_namespace(self):
+        return self.namespace
+
+    def get_publishers_info_by_topic(self, topic):
+        from types import SimpleNamespace
+        return [SimpleNamespace(endpoint_gid=list(g), node_name=n, node_namespace=ns) for g, n, ns in self.writers]
+
+    def get_publisher_count(self):
+        return len(self.writers)
+
+
+def test_a_writer_rmw_cannot_place_yet_is_asked_for_again_not_cached_as_unknown():
+    """Soak: the plant once cached the controllers' writer under rmw's UNKNOWN node name (its
+    participant's node list had not arrived) and never took their "ready": the start timed out."""
+    graph = FakeGraph()
+    names = senders.Senders(graph)
+    info = {"publisher_gid": {"data": b"w1"}}
+    graph.writers = [(b"w1", senders.UNKNOWN_NODE, senders.UNKNOWN_NAMESPACE)]
+    assert names.name_of(graph, info, fresh=True) is None
+    graph.writers = [(b"w1", "component_controllers", "/")]          # the node list arrives
+    assert names.name_of(graph, info, fresh=True) == "component_controllers"
+
+
+def test_a_writer_of_another_namespace_is_named_by_its_full_name_at_once():
+    graph = FakeGraph("/car_a")
+    names = senders.Senders(graph)
+    graph.writers = [(b"w1", "steering_management", "/car_b"), (b"w2", "steering_management", "/car_a")]
+    assert names.name_of(graph, {"publisher_gid": {"data": b"w1"}}) == "/car_b/steering_management"
+    assert names.name_of(graph, {"publisher_gid": {"data": b"w2"}}) == "steering_management"

@@ -6,7 +6,9 @@ once its node is built: the middleware's), only the ones every message passes th
 DDS's receive threads, :data:`RECEIVE_THREAD_PREFIXES` - get SCHED_FIFO too; the others
 (discovery, events, the async writers) get nice ``MIDDLEWARE_NICE``.  A process off the control
 path that control messages still reach (the recorder) gets SCHED_FIFO for its receive threads
-only (:func:`apply_receive_realtime`: they hold a lock its publishers share).
+only (:func:`apply_receive_realtime`: they hold a lock its publishers share), and in lockstep
+with ``lockstep_realtime`` its own thread at the lowest SCHED_FIFO priority
+(:func:`apply_background_realtime`: it must keep pace with a chain that does not wait for it).
 
 A :class:`CpuGuard` thread (SCHED_FIFO one priority above the control thread, asleep but for a
 few microseconds per period) bounds what the middleware's real-time threads may take: one that
@@ -133,6 +135,30 @@ def apply_receive_realtime(priority: int, warn: Callable[[str], None]) -> dict:
     if priority > 0:
         _guarded_receive_threads(priority, done, warn)
     return done
+
+
+#: SCHED_FIFO priority of a thread off the control path that must still keep pace with it (the
+#: recorder's in lockstep_realtime): the lowest there is, so it preempts every normal-scheduler
+#: process (a load) and never a node of the chain (at ``realtime_priority`` >= 2)
+BACKGROUND_PRIORITY = 1
+
+
+def apply_background_realtime(warn: Callable[[str], None]) -> bool:
+    """SCHED_FIFO at :data:`BACKGROUND_PRIORITY` for the calling thread (and those it starts later);
+    False, with a warning, where the OS refuses it.
+
+    For the recorder in lockstep with ``lockstep_realtime``: the chain at SCHED_FIFO runs ahead of
+    anything on the normal scheduler, and lockstep does not wait for the recorder, so a recorder
+    that competed with a load on the normal scheduler fell more than its reader history (1,000
+    messages a topic) behind and lost messages (a loaded soak run).  Its work is bounded by the
+    chain's (what the chain publishes), and the kernel's real-time throttling leaves the normal
+    scheduler a share of each core whatever it does."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(BACKGROUND_PRIORITY))
+        return True
+    except (OSError, AttributeError) as e:
+        warn(f"real-time scheduling (priority {BACKGROUND_PRIORITY}) refused ({e}): normal scheduler")
+        return False
 
 
 def _nothing_applied() -> dict:

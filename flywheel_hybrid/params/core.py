@@ -191,6 +191,9 @@ def _check_cross(p: Params) -> None:
         bad(f"parameter 'flywheel_initial_speed_rad_s' ({p.flywheel_initial_speed_rad_s:g}) must lie in the flywheel"
             f" window 'flywheel_min_speed_rad_s' .. 'flywheel_max_speed_rad_s' ({p.flywheel_min_speed_rad_s:g} .."
             f" {p.flywheel_max_speed_rad_s:g} rad/s)")
+    if p.lockstep_realtime and p.realtime_priority == 1:
+        bad("parameter 'realtime_priority' must be 0 or >= 2 with 'lockstep_realtime': the recorder then runs at "
+            "SCHED_FIFO priority 1, below every node of the chain")
     if p.drive_quality_iwr_max_pct <= p.drive_quality_iwr_min_pct:
         bad("parameter 'drive_quality_iwr_max_pct' must exceed 'drive_quality_iwr_min_pct'")
     if p.cvt_ratio_max <= p.cvt_ratio_min:

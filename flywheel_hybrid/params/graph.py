@@ -54,7 +54,10 @@ class GraphConfig:
                                     'assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures both)',
                                     'Lockstep mode: the nodes take the real-time mode too (realtime_priority, '
                                     'realtime_lock_memory), so a hop of the tick preempts the work off the chain '
-                                    '(the recorder, a node finishing its previous tick); results are unchanged.')
+                                    '(the recorder, a node finishing its previous tick); results are unchanged. '
+                                    "The recorder's own thread then runs at SCHED_FIFO priority 1, below the chain "
+                                    'and above any normal-scheduler load, so it keeps pace (realtime_priority 0 or '
+                                    '>= 2).')
     spin_mode: str = param('waitset', '-', None, None,
                            'assumed (docs/PERFORMANCE.md: scripts/bench_chain.py measures both)',
                            "How a node waits for its input: 'waitset' (an rcl wait set over the node's "

@@ -19,7 +19,7 @@ from __future__ import annotations
 import struct
 from typing import List
 
-__all__ = ["CdrError", "Float64MultiArrayEncoder", "decode_float64_multiarray_cdr"]
+__all__ = ["CdrError", "Float64MultiArrayEncoder", "decode_float64_multiarray_cdr", "encode_clock_cdr"]
 
 _ENCAPSULATION = {b"\x00\x00": ">", b"\x00\x01": "<"}      # plain CDR, big / little endian
 _HEADER = 4                       # encapsulation id (2 bytes) + options (2 bytes)
@@ -28,6 +28,7 @@ _MIN_DIM = 4 + 1 + 4 + 4          # label length, at least its NUL, size, stride
 
 _LITTLE_ENDIAN_CDR = b"\x00\x01\x00\x00"       # encapsulation as rclpy writes it (plain CDR, little endian)
 _U32 = struct.Struct("<I")
+_CLOCK = struct.Struct("<iI")                  # rosgraph_msgs/Clock: builtin_interfaces/Time sec, nanosec
 
 
 class CdrError(ValueError):
@@ -142,3 +143,11 @@ class Float64MultiArrayEncoder:
         if body is None:
             body = self._bodies[n] = struct.Struct(f"<I{self._pad}x{n}d")
         return self._prefix + body.pack(n, *values)
+
+
+def encode_clock_cdr(t_s: float) -> bytes:
+    """The CDR bytes of a ``rosgraph_msgs/msg/Clock`` at ``t_s`` >= 0 seconds, as
+    ``serialize_message`` writes them (a test holds them equal): the plant's ``/clock``, published
+    each tick without building the message objects."""
+    sec = int(t_s)
+    return _LITTLE_ENDIAN_CDR + _CLOCK.pack(sec, int(round((t_s - sec) * 1e9)))

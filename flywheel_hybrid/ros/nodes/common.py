@@ -35,17 +35,18 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from rclpy.duration import Duration
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64MultiArray
 
 from flywheel_hybrid.bus import realtime
 from flywheel_hybrid.params import Params
 from flywheel_hybrid.ros import contract
-from flywheel_hybrid.ros.cdr import CdrError, Float64MultiArrayEncoder, decode_float64_multiarray_cdr
+from flywheel_hybrid.ros.cdr import CdrError, Float64MultiArrayEncoder, decode_float64_multiarray_cdr, encode_clock_cdr
 from flywheel_hybrid.ros.nodes import parameters as node_parameters
 # health and the sender check live in their modules; these names stay importable from here
 from flywheel_hybrid.ros.nodes.health import (HEALTH_PERIOD_S, LEVEL, _text, diagnostics_qos,  # noqa: F401
                                               node_of_status, outcome_line, status_values, write_results)
-from flywheel_hybrid.ros.nodes.senders import HeldForSender, Senders
+from flywheel_hybrid.ros.nodes.senders import SENDER_RESOLVE_S, HeldPerWriter, Senders
 # the process lifetime lives in ``lifetime``; these names stay importable from here
 from flywheel_hybrid.ros.nodes.lifetime import Stop, run_node  # noqa: F401
 
@@ -96,7 +97,7 @@ class GraphNode(Node):
         self._diag_pub = self.create_publisher(DiagnosticArray, contract.DIAGNOSTICS.name, diagnostics_qos())
         self._pubs: list[tuple[contract.Topic, object]] = []
         self._subs: list[tuple[contract.Topic, object]] = []
-        self._held: list[HeldForSender] = []
+        self._held: list[HeldPerWriter] = []
         self.senders = Senders(self)
         self.gone: set[str] = set()          # nodes the supervisor reports exited for good (not waited for)
         self.dead: set[str] = set()          # control nodes the supervisor reports dead
@@ -126,6 +127,24 @@ class GraphNode(Node):
 
         publish.pub = pub
         self._pubs.append((topic, pub))
+        return publish
+
+    def measurement_pub(self):
+        """The plant side's publishers (``plant_simulator``, ``vehicle_bus_bridge``): returns
+        ``publish(tick, measurement)``, which puts the measurement on the wire, then the tick's
+        ``/clock`` (its CDR bytes, ``ros.cdr.encode_clock_cdr``).  The measurement goes first: in
+        lockstep the chain of the tick starts with it, and only the recorder reads ``/clock``.
+        ``/clock`` keeps its history like the control topics (reliable, transient local), so the
+        recorder has tick 0 however late it matched; a standard sim-time subscriber (best effort,
+        volatile) is compatible with it."""
+        measurement = self.contract_pub(contract.MEASUREMENT)
+        clock = self.create_publisher(Clock, contract.CLOCK.name, control_qos())
+        dt = self.dt
+
+        def publish(tick: int, m) -> None:
+            measurement(tick, m)
+            clock.publish(encode_clock_cdr(tick * dt))
+
         return publish
 
     def contract_sub(self, topic: contract.Topic, handler, check=None):
@@ -162,10 +181,10 @@ class GraphNode(Node):
 
     def held_sub(self, topic_name: str, deliver, on_arrival=None):
         """A raw control-QoS subscription whose messages reach ``deliver(raw, info, writer's node
-        name | None)`` in arrival order, each once the graph names its writer
-        (``senders.HeldForSender``; the spin loop flushes, ``flush_held(final=True)`` ends the wait).
+        name | None)``, each writer's in arrival order, each once the graph names its writer
+        (``senders.HeldPerWriter``; the spin loop flushes, ``flush_held(final=True)`` ends the wait).
         ``on_arrival(raw, info)``, if given, sees every message at once, before it is held."""
-        hold = HeldForSender(self.senders, deliver, discovering=lambda: not self.ready)
+        hold = HeldPerWriter(self.senders, deliver, discovering=lambda: not self.ready, wait_s=SENDER_RESOLVE_S)
 
         def cb(raw: bytes, info: dict) -> None:
             self.last_input_s = time.monotonic()
@@ -354,11 +373,16 @@ class GraphNode(Node):
         """Real-time mode (``bus.realtime.apply_realtime``, shared with the bus-side vehicle) unless
         lockstep without ``lockstep_realtime``; a node off the critical path gets SCHED_FIFO for
         its middleware receive threads only (``bus.realtime.apply_receive_realtime``: the control
-        nodes' publishers share a lock with them).  Returns what was applied (also reported in the node's health)."""
+        nodes' publishers share a lock with them), and in lockstep its own thread the lowest
+        SCHED_FIFO priority too (``bus.realtime.apply_background_realtime``: the chain does not wait
+        for it).  Returns what was applied (also reported in the node's health)."""
         if self.p.lockstep and not self.p.lockstep_realtime:
             return {"sched_fifo": False, "mlockall": False, "gc_frozen": False}
         if not self.REALTIME_CRITICAL:
             done = realtime.apply_receive_realtime(self.p.realtime_priority, self.get_logger().warning)
+            if self.p.lockstep and self.p.realtime_priority > 0:
+                done["sched_fifo"] = realtime.apply_background_realtime(self.get_logger().warning)
+                done["sched_fifo_priority"] = realtime.BACKGROUND_PRIORITY
         else:
             done = realtime.apply_realtime(self.p.realtime_priority, self.p.realtime_lock_memory,
                                            self.get_logger().warning)

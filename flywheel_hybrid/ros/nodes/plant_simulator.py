@@ -32,12 +32,10 @@ when set, and exits: 0 = done, 3 = failed.
 """
 import time
 
-from builtin_interfaces.msg import Time
-from rosgraph_msgs.msg import Clock
 
 from flywheel_hybrid.model.plant_run import PlantRun
 from flywheel_hybrid.ros import contract
-from flywheel_hybrid.ros.nodes.common import GraphNode, control_qos, outcome_line, write_results
+from flywheel_hybrid.ros.nodes.common import GraphNode, outcome_line, write_results
 from flywheel_hybrid.ros.nodes.lifetime import run_node
 
 CONTROL_NODES = ("driver", "pedal_translation", "steering_management", "component_controllers")
@@ -48,11 +46,7 @@ class PlantNode(GraphNode):
         super().__init__("plant_simulator")
         self.plant_run = PlantRun(self.p)      # the driveline on the cycle with its monitor (as the bus ECU)
         self.plant, self.n = self.plant_run.plant, self.plant_run.n
-        self.pub = self.contract_pub(contract.MEASUREMENT)
-        # /clock keeps its history like the control topics (reliable, transient local), so the
-        # recorder has tick 0 however late it matched; a standard sim-time subscriber
-        # (best effort, volatile) is compatible with it
-        self.clock_pub = self.create_publisher(Clock, contract.CLOCK.name, control_qos())
+        self.pub = self.measurement_pub()          # measurement, then /clock
         self.k = 0                       # the tick being stepped
         self.cmd = None                  # (tick, ActuatorCommand) newest valid command for this tick window
         self.timeout_ticks = max(1, int(round(self.p.heartbeat_timeout_s / self.dt)))
@@ -88,11 +82,8 @@ class PlantNode(GraphNode):
 
     # ------------------------------------------------------------------ the run
     def publish(self, k):
-        """Publish tick k's clock and measurement; returns the measurement (the monitor's too)."""
+        """Publish tick k's measurement and clock; returns the measurement (the monitor's too)."""
         self.last_measurement_s = time.monotonic()
-        t = k * self.dt
-        sec = int(t)
-        self.clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=int(round((t - sec) * 1e9)))))
         m = self.plant_run.measure()
         self.pub(k, m)
         return m

@@ -28,7 +28,7 @@ where arrival times gave 0.1-0.5 ms).  Every message is written to the MCAP; the
 (counts, CSV, latency) take only what ``flywheel_hybrid.ros.record_book.RecordBook.take``
 accepts from the topic's contract publisher, and every refusal is counted (``refused`` in the
 recorder's status).  A message that arrives before discovery names its writer waits for the name,
-in order, as in every node (``GraphNode.held_sub``); it is in the MCAP at once.
+in its writer's order, as in every node (``GraphNode.held_sub``); it is in the MCAP at once.
 """
 import csv
 import json
@@ -53,7 +53,9 @@ CSV_FIELDS = ("tick",) + tuple(Measurement.labels())
 
 
 class RecorderNode(GraphNode):
-    REALTIME_CRITICAL = False      # off the control path: normal scheduler, normal GC (receive threads: FIFO)
+    # off the control path: normal GC, receive threads FIFO; its own thread on the normal scheduler but in
+    # lockstep_realtime (then FIFO priority 1, below the chain: ``GraphNode.apply_realtime``)
+    REALTIME_CRITICAL = False
 
     def __init__(self):
         super().__init__("recorder")

@@ -6,17 +6,20 @@ from collections import deque
 
 from rclpy.node import Node
 
+# rmw's names for an endpoint whose participant has not told the graph its nodes yet (rmw_dds_common)
+UNKNOWN_NODE, UNKNOWN_NAMESPACE = "_NODE_NAME_UNKNOWN_", "_NODE_NAMESPACE_UNKNOWN_"
 REFRESH_MIN_S = 0.1            # the writers' node names are re-read from the graph at most this often
-# a message whose writer the graph cannot name within this (counted from the node's readiness at the
-# earliest) is delivered unnamed
-SENDER_RESOLVE_S = 1.0
-PENDING_MAX = 1000             # messages held per subscription while their writers' names are unknown
-HOLD_PER_WRITER = 50           # HeldPerWriter: messages held per unnamed writer (beyond, its oldest is dropped)
-HOLD_WRITERS = 64              # HeldPerWriter: unnamed writers held at once (beyond, a new one's are dropped)
+# a control message whose writer the graph cannot name within this (counted from the writer's first
+# held message, from the node's readiness at the earliest) is handed on unnamed (and refused)
+SENDER_RESOLVE_S = 10.0
+PENDING_MAX = 1000             # control input: messages held per unnamed writer (beyond, its oldest goes on unnamed)
+HOLD_PER_WRITER = 50           # statuses: messages held per unnamed writer (beyond, its oldest is dropped)
+HOLD_WRITERS = 64              # unnamed writers held at once (beyond, a new one's go on unnamed / are dropped)
 
 
 class Senders:
-    """Which node each DDS writer of a topic belongs to (this namespace only), as the graph says.
+    """Which node each DDS writer of a topic belongs to, as the graph says (a node of another
+    namespace by its full name).
 
     The graph is re-read for a writer not seen before when the topic's publisher count
     changed, or at most every ``REFRESH_MIN_S``: a flood from an unknown writer costs a
@@ -34,7 +37,8 @@ class Senders:
         return _gid(info)
 
     def name_of(self, sub, info: dict, fresh: bool = False) -> str | None:
-        """Node name of the writer of the message with ``info`` on ``sub``, or None if unknown
+        """Node name of the writer of the message with ``info`` on ``sub`` (its full name if the
+        node is in another namespace), or None if the graph does not know the writer yet
         (``fresh``: re-read the graph for an unknown writer now, whenever it was last read)."""
         gid = _gid(info)
         entry = self.by_sub.get(sub)
@@ -45,122 +49,114 @@ class Senders:
         if not fresh and entry is not None and count == entry[2] and now - entry[1] < REFRESH_MIN_S:
             return None
         ns = self.node.get_namespace()
-        names = {bytes(i.endpoint_gid): i.node_name for i in self.node.get_publishers_info_by_topic(sub.topic_name)
-                 if i.node_namespace == ns}
+        # a writer of another namespace gets its full name, which no contract publisher has: refused
+        # at once, not held.  One that rmw cannot place in a node yet (its participant's node list has
+        # not arrived: rmw says UNKNOWN) is left out, so it is asked for again: a name once given
+        # is kept for good (a soak run here had the controllers' "ready" cached as an unknown node's,
+        # and the plant waited for it until the start timed out)
+        names = {bytes(i.endpoint_gid): i.node_name if i.node_namespace == ns
+                 else f"{i.node_namespace.rstrip('/')}/{i.node_name}"
+                 for i in self.node.get_publishers_info_by_topic(sub.topic_name)
+                 if i.node_name != UNKNOWN_NODE and i.node_namespace != UNKNOWN_NAMESPACE}
         self.by_sub[sub] = (names, now, count)
         return names.get(gid)
 
 
-class HeldForSender:
-    """A subscription's callback that hands every message on with its writer's node name, in arrival order.
+class HeldPerWriter:
+    """A subscription's callback that hands every message on with its writer's node name, each
+    writer's messages in their order, each once the graph names that writer.
 
     The graph learns a writer's node name through discovery, possibly after the writer's first data
     has arrived (a late joiner gets the transient-local history at once, and a start-up race can
-    beat the name by a few milliseconds).  Such a message is held, not refused, and so is
-    everything after it on the subscription, so order is kept; ``flush`` (called by the node's
-    spin loop) hands the held messages on as their names become known.
+    beat the name by a few milliseconds).  Such a message is held, not refused, with the later
+    messages of the same writer, so that writer's order is kept; another writer's messages pass
+    beside it (DDS orders each writer's messages, never two writers' against each other), so an
+    unnamed flood delays nobody else.  ``flush`` (called by the node's spin loop or the
+    supervisor's) hands the held messages on as their writers are named.
 
-    While ``discovering()`` is true (the node is not ready: discovery has not matched all its
-    edges, so the graph may not know the names of its writers yet) a held message waits for its
-    name however long that takes: a node restarted into a lockstep run (a soak of ``make test``)
-    got the plant's measurement 2.7 s before its edges were all matched, refused it as unnamed
-    after 1 s, and a lockstep measurement is never sent again (the run timed out).  From the
-    node's readiness on, a message is handed on with ``None`` for its name once the graph could
-    not name its writer within ``SENDER_RESOLVE_S`` (of its arrival, or of the readiness if it
-    came before); and always when more than ``PENDING_MAX`` are held, or on
-    ``flush(final=True)`` (the node closing), so nothing stays held for ever and nothing is
-    dropped unseen.
+    ``wait_s`` says what becomes of a writer the graph does not name:
+
+    * a number (every node's control input, ``GraphNode.held_sub``): while ``discovering()`` is
+      true (the node is not ready: discovery has not matched its edges, so the graph may not know
+      its writers yet) a held message waits for its name however long that takes.  From the
+      readiness on, a writer's held messages are handed on with ``None`` for the name (the
+      node refuses and counts them) once the graph has not named it within ``wait_s`` of its
+      first held message (or of the readiness, if that came later); beyond ``PENDING_MAX`` held
+      messages of one writer or ``HOLD_WRITERS`` unnamed writers at once, the oldest (or the new
+      writer's message) is handed on unnamed at once; and everything on ``flush(final=True)`` (the
+      node closing).  Nothing stays held for ever, nothing is dropped unseen.
+    * ``None`` (the launcher's supervisor, judging each node's statuses): nothing is handed on
+      unnamed; what is never named stays held (``held_count``) or, beyond ``HOLD_PER_WRITER`` per
+      writer or ``HOLD_WRITERS`` writers, is dropped and counted (``dropped``).
+
+    The wait is long (``SENDER_RESOLVE_S``): a soak run of ``make test`` restarted
+    ``steering_management`` into a lockstep run on a loaded machine, and its one setpoint of the
+    tick came to the controllers more than 1 s (the wait then) before the graph named its
+    writer; refused as unnamed, it was never sent again and the run stalled.  A writer of another
+    namespace is named at once by its full name (``Senders.name_of``) and refused by the node, so
+    ``None`` means "not placed in a node yet": not discovered, or a participant that is no ROS node.
     """
 
-    def __init__(self, senders: Senders, deliver, discovering=lambda: False):
+    def __init__(self, senders: Senders, deliver, discovering=lambda: False, wait_s: float | None = None):
         self.senders = senders
-        self.deliver = deliver          # deliver(raw, info, name | None)
+        self.deliver = deliver          # deliver(msg, info, name | None)
         self.discovering = discovering  # () -> True while the node's edges are not all matched
+        self.wait_s = wait_s
         self.sub = None                 # set once the subscription exists
-        self.held: deque = deque()      # (raw, info, arrival time [s, monotonic])
-        self.settled_at: float | None = None    # when discovering() was first seen false
-
-    def __call__(self, raw, info) -> None:
-        if not self.held:
-            name = self.senders.name_of(self.sub, info)
-            if name is not None:
-                self.deliver(raw, info, name)
-                return
-        self.held.append((raw, info, time.monotonic()))
-        self.flush()
-
-    def flush(self, final: bool = False) -> None:
-        """Hand on the held messages whose writer is named now (or that waited long enough), in order."""
-        while self.held:
-            raw, info, t_in = self.held[0]
-            name = self.senders.name_of(self.sub, info, fresh=final)
-            if name is None and not final and len(self.held) <= PENDING_MAX and self._may_wait(t_in):
-                return
-            self.held.popleft()
-            self.deliver(raw, info, name)
-
-    def _may_wait(self, t_in: float) -> bool:
-        """May a message that arrived at ``t_in`` wait on for its writer's name?"""
-        if self.settled_at is None:
-            if self.discovering():
-                return True
-            self.settled_at = time.monotonic()
-        return time.monotonic() - max(t_in, self.settled_at) < SENDER_RESOLVE_S
-
-
-class HeldPerWriter:
-    """A subscription's callback for a reader that judges each writer on its own (the launcher's
-    supervisor: each node's statuses): a message whose writer the graph cannot name yet is held
-    with that writer's others, in their order, until the graph names it.
-
-    Unlike :class:`HeldForSender` nothing waits behind another writer's message, so an unnamed
-    flood delays nobody else; and nothing is handed on unnamed: what is never named stays held
-    (``held_count``) or, beyond ``HOLD_PER_WRITER`` per writer or ``HOLD_WRITERS`` writers, is
-    dropped and counted (``dropped``).  ``flush`` (called after each spin) hands on the messages of
-    every writer named since; ``flush(final=True)`` re-reads the graph at once.
-    """
-
-    def __init__(self, senders: Senders, deliver):
-        self.senders = senders
-        self.deliver = deliver          # deliver(msg, info, name)
-        self.sub = None                 # set once the subscription exists
-        self.held: dict[bytes, deque] = {}      # writer gid -> (msg, info), oldest first
+        # writer gid -> [first held at (monotonic s), deque of (msg, info)], oldest first
+        self.held: dict[bytes, list] = {}
         self.dropped = 0
+        self.settled_at: float | None = None    # when discovering() was first seen false
 
     def __call__(self, msg, info) -> None:
         gid = self.senders.writer(info)
-        queue = self.held.get(gid)
-        if queue is None:
+        entry = self.held.get(gid)
+        if entry is None:
             name = self.senders.name_of(self.sub, info)
             if name is not None:
                 self.deliver(msg, info, name)
                 return
             if len(self.held) >= HOLD_WRITERS:
-                self.dropped += 1
+                self._overflow(msg, info)
                 return
-            queue = self.held[gid] = deque()
-        if len(queue) >= HOLD_PER_WRITER:
-            queue.popleft()
-            self.dropped += 1
+            entry = self.held[gid] = [time.monotonic(), deque()]
+        queue = entry[1]
+        if len(queue) >= (HOLD_PER_WRITER if self.wait_s is None else PENDING_MAX):
+            self._overflow(*queue.popleft())
         queue.append((msg, info))
         self._flush_writer(gid)         # this writer only: a flood costs no look-up of the others
 
     def flush(self, final: bool = False) -> None:
-        """Hand on, in order, the held messages of each writer the graph names now."""
+        """Hand on, in order, the held messages of each writer the graph names now (or that waited
+        long enough); ``final`` re-reads the graph at once and hands on everything."""
         for gid in list(self.held):
             self._flush_writer(gid, final)
 
     def _flush_writer(self, gid: bytes, final: bool = False) -> None:
-        queue = self.held[gid]
+        first_held, queue = self.held[gid]
         name = self.senders.name_of(self.sub, queue[0][1], fresh=final)
-        if name is None:
+        if name is None and (self.wait_s is None or not (final or self._waited_out(first_held))):
             return
         del self.held[gid]
         for msg, info in queue:
             self.deliver(msg, info, name)
 
+    def _overflow(self, msg, info) -> None:
+        if self.wait_s is None:
+            self.dropped += 1
+        else:
+            self.deliver(msg, info, None)
+
+    def _waited_out(self, first_held: float) -> bool:
+        """Has a writer held since ``first_held`` waited its time for a name?"""
+        if self.settled_at is None:
+            if self.discovering():
+                return False
+            self.settled_at = time.monotonic()
+        return time.monotonic() - max(first_held, self.settled_at) >= self.wait_s
+
     def held_count(self) -> int:
-        return sum(len(q) for q in self.held.values())
+        return sum(len(queue) for _, queue in self.held.values())
 
 
 def _gid(info: dict) -> bytes:

@@ -27,8 +27,6 @@ import os
 import threading
 import time
 
-from builtin_interfaces.msg import Time
-from rosgraph_msgs.msg import Clock
 
 from flywheel_hybrid.bus.buslog import SUFFIX, BusLog
 from flywheel_hybrid.bus.codec import Codec
@@ -36,7 +34,7 @@ from flywheel_hybrid.bus.link import Link
 from flywheel_hybrid.bus.transport import open_port
 from flywheel_hybrid.ros import contract
 from flywheel_hybrid.model.controllers import safe_command
-from flywheel_hybrid.ros.nodes.common import GraphNode, control_qos, outcome_line, write_results
+from flywheel_hybrid.ros.nodes.common import GraphNode, outcome_line, write_results
 from flywheel_hybrid.ros.nodes.lifetime import run_node
 from flywheel_hybrid.ros.recording import recording_stem
 
@@ -58,8 +56,7 @@ class BridgeNode(GraphNode):
         max_age = p.lockstep_timeout_s if p.lockstep else p.bus_max_frame_age_s
         self.link = Link(open_port(p.bus_interface, p.bus_channel, p.bus_bitrate), codec.command,
                          codec.measurement, p.bus_lost_after_cycles, max_age, codec.results_id, log)
-        self.pub = self.contract_pub(contract.MEASUREMENT)
-        self.clock_pub = self.create_publisher(Clock, contract.CLOCK.name, control_qos())
+        self.pub = self.measurement_pub()          # measurement, then /clock
         self.contract_sub(contract.ACTUATOR_COMMAND, self.on_command, self.check_ratio)
         self.deadline = None          # monotonic time by which the next measurement set is due
         # lockstep: lockstep_timeout_s without the set declares the ECU lost; real time: one cycle per loss
@@ -134,9 +131,6 @@ class BridgeNode(GraphNode):
 
     def publish(self, k, m):
         self.last_measurement_s = time.monotonic()
-        t = k * self.dt
-        sec = int(t)
-        self.clock_pub.publish(Clock(clock=Time(sec=sec, nanosec=int(round((t - sec) * 1e9)))))
         self.pub(k, m)
 
     def bus_loop(self):
