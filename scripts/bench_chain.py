@@ -222,7 +222,9 @@ def main(argv=None) -> int:
 
     base = int(os.environ.get("FLYWHEEL_TEST_DOMAIN_BASE", "160"))
     dt = load_params().control_period_s
-    runs = ([("chain", None, True), ("chain_realtime", None, True)] + [(k, o, True) for k, o in VARIANTS.items()]
+    # the bare chains (name -> its real-time mode), then the graph variants (name, overrides, recorder)
+    chains = {"chain": False, "chain_realtime": True}
+    runs = ([(name, None, True) for name in chains] + [(k, o, True) for k, o in VARIANTS.items()]
             + [("graph_no_recorder", {}, False)])
     res: dict[str, list[float]] = {name: [] for name, _, _ in runs}
     with tempfile.TemporaryDirectory(prefix="bench_chain_") as tmp:
@@ -231,7 +233,7 @@ def main(argv=None) -> int:
         for r in range(args.repeats):
             for i, (name, overrides, recorder) in enumerate(runs):
                 dom = base + (len(runs) * r + i) % 15
-                res[name].append(chain(args.ticks, dom, args.size, name == "chain_realtime") if overrides is None else
+                res[name].append(chain(args.ticks, dom, args.size, chains[name]) if name in chains else
                                  graph(cyc, dom, os.path.join(tmp, f"{name}{r}"), recorder, overrides, name))
             print(f"repeat {r + 1}: " + ", ".join(f"{k} {v[-1]:.3f} ms" for k, v in res.items()), flush=True)
     med = {k: statistics.median(v) for k, v in res.items()}

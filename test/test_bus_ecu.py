@@ -26,6 +26,7 @@ from flywheel_hybrid.model.cycles import load_cycle
 from flywheel_hybrid.model.plant import Driveline
 from flywheel_hybrid.model.sim import Loop, run
 from flywheel_hybrid.params import load_params
+from ports import loopback_port
 
 SHORT = "t_s,v_mps\n0,0\n2,0\n6,4.2\n9,4.2\n13,8\n16,8\n19,0\n22,0\n"
 BASE = int(os.environ.get("FLYWHEEL_TEST_DOMAIN_BASE", "60")) + 30     # domains BASE + 1.. of its own
@@ -34,7 +35,7 @@ CODEC = Codec()
 
 def port_for(k):
     """Loopback port of a test's bus, in the suite's own block."""
-    return 47000 + 10 * BASE + k
+    return loopback_port(30, k)
 
 
 BUSES = ("remote", "udp_multicast")

@@ -1,12 +1,12 @@
 """The ``remote`` bus client's connection to its hub, over real loopback sockets (no DDS)."""
-import os
 import socket
 import threading
 
 from flywheel_hybrid.bus.transport import open_port
+from ports import loopback_port
 
-# a loopback port of this file's own (the suite's block: FLYWHEEL_TEST_DOMAIN_BASE + 30 is test_bus_ecu's)
-PORT = 47000 + 10 * (int(os.environ.get("FLYWHEEL_TEST_DOMAIN_BASE", "60")) + 43)
+# a loopback port of this file's own (block 30 is test_bus_ecu's)
+PORT = loopback_port(43)
 
 
 def _answer_with_the_request_then_serve_the_hub(listening: socket.socket, served: dict) -> None:

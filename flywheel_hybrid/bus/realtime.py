@@ -73,7 +73,7 @@ def apply_realtime(priority: int, lock_memory: bool, warn: Callable[[str], None]
         (names of threads the guard has demoted so far: the guard updates it), ``mlockall``,
         ``mlockall_onfault`` (pages locked as they are touched), ``gc_frozen``: what was applied.
     """
-    done = _nothing_applied()
+    done = nothing_applied()
     if priority > 0:
         try:
             # 0: this thread only (Linux); the threads it starts later inherit, the middleware's do not
@@ -131,7 +131,7 @@ def apply_receive_realtime(priority: int, warn: Callable[[str], None]) -> dict:
     microseconds.  Returns the same document as :func:`apply_realtime` (``sched_fifo`` false:
     the process's own threads are not real-time).
     """
-    done = _nothing_applied()
+    done = nothing_applied()
     if priority > 0:
         _guarded_receive_threads(priority, done, warn)
     return done
@@ -161,8 +161,9 @@ def apply_background_realtime(warn: Callable[[str], None]) -> bool:
         return False
 
 
-def _nothing_applied() -> dict:
-    """The document of :func:`apply_realtime` before any step is applied."""
+def nothing_applied() -> dict:
+    """The document of :func:`apply_realtime` before any step is applied (also what a process that
+    does not take the real-time mode reports)."""
     return {"sched_fifo": False, "middleware_nice": None, "receive_threads_fifo": [], "guard_demoted": [],
             "mlockall": False, "mlockall_onfault": False, "gc_frozen": False}
 

@@ -377,7 +377,7 @@ class GraphNode(Node):
         SCHED_FIFO priority too (``bus.realtime.apply_background_realtime``: the chain does not wait
         for it).  Returns what was applied (also reported in the node's health)."""
         if self.p.lockstep and not self.p.lockstep_realtime:
-            return {"sched_fifo": False, "mlockall": False, "gc_frozen": False}
+            return realtime.nothing_applied()
         if not self.REALTIME_CRITICAL:
             done = realtime.apply_receive_realtime(self.p.realtime_priority, self.get_logger().warning)
             if self.p.lockstep and self.p.realtime_priority > 0:
