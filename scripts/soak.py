@@ -2,9 +2,11 @@
 
     python scripts/soak.py --runs 20 --loaded-runs 5 [--pytest-args "-x -q test/test_graph.py"]
     python scripts/soak.py --runs 20 --loaded-runs 5 --make-test     # the README's own test command
+    python scripts/soak.py --runs 0 --loaded-runs 4 --load-processes 8 \
+        --pytest-args "-q -p no:cacheprovider -m launch test/test_graph.py -k realtime_mode"
 
 Each run is a fresh ``python -m pytest`` process (or ``make test``); a loaded run starts one
-busy-looping process per core for its whole length (a load generator that only burns CPU,
+busy-looping process per core (or ``--load-processes``) for its whole length (a load generator that only burns CPU,
 no I/O, no network) and ends them afterwards.  Prints, and writes with ``--json``, the pass
 and fail counts per phase, each failing run's last lines, and each run's wall time; nothing
 here is asserted (not part of CI: a soak is a measurement).
@@ -38,7 +40,7 @@ def cpu_steal_s() -> float:
 
 
 class Load:
-    """One busy process per core while the ``with`` block runs."""
+    """``n`` busy processes while the ``with`` block runs."""
 
     def __init__(self, n: int):
         self.n = n
@@ -74,6 +76,8 @@ def main(argv=None) -> int:
                                  formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--runs", type=int, default=20, help="quiet runs")
     ap.add_argument("--loaded-runs", type=int, default=5, help="runs with every core kept busy")
+    ap.add_argument("--load-processes", type=int, default=os.cpu_count() or 1,
+                    help="busy processes of a loaded run (default: one per core)")
     ap.add_argument("--make-test", action="store_true", help="run `make test` instead of pytest")
     ap.add_argument("--pytest-args", default="-q -p no:cacheprovider test", help="arguments of each pytest run")
     ap.add_argument("--out", default=os.path.join("out", "soak"), help="folder for the run logs")
@@ -81,13 +85,13 @@ def main(argv=None) -> int:
     a = ap.parse_args(argv)
     cmd = ["make", "test"] if a.make_test else [sys.executable, "-m", "pytest", *shlex.split(a.pytest_args)]
     os.makedirs(os.path.join(ROOT, a.out), exist_ok=True)
-    doc = {"command": cmd, "cores": os.cpu_count(), "phases": {}}
+    doc = {"command": cmd, "cores": os.cpu_count(), "load_processes": a.load_processes, "phases": {}}
     for phase, n in (("quiet", a.runs), ("loaded", a.loaded_runs)):
         runs = []
         for i in range(n):
             log = os.path.join(ROOT, a.out, f"{phase}_{i:02d}.log")
             if phase == "loaded":
-                with Load(os.cpu_count() or 1):
+                with Load(a.load_processes):
                     r = one_run(cmd, log)
             else:
                 r = one_run(cmd, log)
