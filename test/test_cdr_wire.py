@@ -85,7 +85,7 @@ def test_a_label_with_a_nul_is_refused():
 
 
 @FUZZ
-@given(st.integers(0, 2 ** 31 - 1 - 1), st.floats(0.0, 1.0, exclude_max=True))
+@given(st.integers(0, 2 ** 31 - 2), st.floats(0.0, 1.0, exclude_max=True))     # sec + frac < 2 ** 31 (int32)
 def test_the_plants_clock_bytes_are_what_rclpy_serializes(sec, frac):
     """``/clock`` on the wire: ``encode_clock_cdr`` writes what serialize_message writes for the Clock."""
     from builtin_interfaces.msg import Time

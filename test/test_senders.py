@@ -62,7 +62,7 @@ def test_a_message_before_its_writers_name_waits_and_keeps_its_writers_order():
 def test_a_legitimate_writer_named_late_is_not_refused_within_the_shipped_wait():
     """Soak (stop 21): a restarted steering_management's only setpoint of a lockstep tick reached
     the controllers before the graph named its writer and was refused as unnamed after 1 s;
-    the run stalled.  The shipped wait is several lockstep timeouts long."""
+    the run stalled.  The shipped wait is at least twice the lockstep timeout."""
     from flywheel_hybrid.params import load_params
     assert senders.SENDER_RESOLVE_S >= 2 * load_params().lockstep_timeout_s
     table, got = NameTable(), []
@@ -215,8 +215,9 @@ class FakeGraph:
 
 
 def test_a_writer_rmw_cannot_place_yet_is_asked_for_again_not_cached_as_unknown():
-    """Soak: the plant once cached the controllers' writer under rmw's UNKNOWN node name (its
-    participant's node list had not arrived) and never took their "ready": the start timed out."""
+    """A loaded test run of a first version of the per-writer hold: the plant cached the
+    controllers' writer under rmw's UNKNOWN node name (its participant's node list had not
+    arrived) and never took their "ready": the start timed out."""
     graph = FakeGraph()
     names = senders.Senders(graph)
     info = {"publisher_gid": {"data": b"w1"}}

@@ -32,7 +32,6 @@ when set, and exits: 0 = done, 3 = failed.
 """
 import time
 
-
 from flywheel_hybrid.model.plant_run import PlantRun
 from flywheel_hybrid.ros import contract
 from flywheel_hybrid.ros.nodes.common import GraphNode, outcome_line, write_results

@@ -52,8 +52,8 @@ class Senders:
         # a writer of another namespace gets its full name, which no contract publisher has: refused
         # at once, not held.  One that rmw cannot place in a node yet (its participant's node list has
         # not arrived: rmw says UNKNOWN) is left out, so it is asked for again: a name once given
-        # is kept for good (a soak run here had the controllers' "ready" cached as an unknown node's,
-        # and the plant waited for it until the start timed out)
+        # is kept for good (a loaded test run of a first version of the per-writer hold cached the
+        # controllers' "ready" as an unknown node's, and the plant waited for it until its start timed out)
         names = {bytes(i.endpoint_gid): i.node_name if i.node_namespace == ns
                  else f"{i.node_namespace.rstrip('/')}/{i.node_name}"
                  for i in self.node.get_publishers_info_by_topic(sub.topic_name)
