@@ -119,7 +119,8 @@ class HeldPerWriter:
             if len(self.held) >= HOLD_WRITERS:
                 self._overflow(msg, info)
                 return
-            entry = self.held[gid] = [time.monotonic(), deque()]
+            self.held[gid] = [time.monotonic(), deque([(msg, info)])]
+            return                      # the graph was just asked: nothing to hand on yet
         queue = entry[1]
         if len(queue) >= (HOLD_PER_WRITER if self.wait_s is None else PENDING_MAX):
             self._overflow(*queue.popleft())
